@@ -1,0 +1,159 @@
+"""Task-parameter spaces and target tasks, loaded from the data files in top-level ``tasks/``.
+
+A task family's parameter space W (paper, "Background") is data, not code: each family has one YAML
+file naming its parameters (categorical with choices, or continuous with a range) and its target
+tasks. This module turns those files into frozen objects that sample and validate parameter dicts.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import yaml
+
+Params = dict[str, Any]
+
+_PACKAGE_DIR = Path(__file__).resolve().parents[1]
+_SPEC_FILES = {"PushEnv": "push_env.yaml", "TidyEnv": "tidy_env.yaml"}
+
+
+def tasks_dir() -> Path:
+    """The folder holding the task-space files (top-level ``tasks/`` of the checkout)."""
+    return _PACKAGE_DIR.parent / "tasks"
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One task parameter: a categorical choice or a continuous value in [low, high]."""
+
+    name: str
+    kind: Literal["categorical", "continuous"]
+    meaning: str
+    unit: str = "-"
+    choices: tuple[str, ...] = ()
+    low: float = math.nan
+    high: float = math.nan
+
+    def sample(self, rng: np.random.Generator) -> Any:
+        """A uniform draw from this parameter's domain."""
+        if self.kind == "categorical":
+            return self.choices[int(rng.integers(len(self.choices)))]
+        return float(rng.uniform(self.low, self.high))
+
+    def allowed(self) -> str:
+        """The domain, spelled for error messages."""
+        if self.kind == "categorical":
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        return f"a number in [{self.low}, {self.high}] {self.unit}"
+
+    def validate(self, value: Any) -> Any:
+        """The value in canonical form, or ValueError naming the field and the allowed domain."""
+        if self.kind == "categorical":
+            if isinstance(value, str) and value in self.choices:
+                return value
+            raise ValueError(f"task parameter {self.name!r}: got {value!r}, expected {self.allowed()}")
+        if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+            raise ValueError(f"task parameter {self.name!r}: got {value!r}, expected {self.allowed()}")
+        number = float(value)
+        if not (math.isfinite(number) and self.low <= number <= self.high):
+            raise ValueError(f"task parameter {self.name!r}: got {value!r}, expected {self.allowed()}")
+        return number
+
+
+@dataclass(frozen=True)
+class TaskSpace:
+    """A family's parameter space W: independent parameters, uniform sampling, validation."""
+
+    family: str
+    parameters: tuple[Parameter, ...]
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.parameters)
+
+    def __getitem__(self, name: str) -> Parameter:
+        for parameter in self.parameters:
+            if parameter.name == name:
+                return parameter
+        raise KeyError(f"{self.family} has no task parameter {name!r}; valid: {', '.join(self.names)}")
+
+    def sample(self, rng: np.random.Generator) -> Params:
+        """w ~ Uniform(W): every parameter drawn independently."""
+        return {p.name: p.sample(rng) for p in self.parameters}
+
+    def validate(self, params: Mapping[str, Any]) -> Params:
+        """The normalised dict; ValueError for a missing, unknown or out-of-domain field."""
+        if not isinstance(params, Mapping):
+            raise ValueError(f"{self.family} task parameters must be a dict, got {type(params).__name__}")
+        unknown = sorted(set(params) - set(self.names))
+        if unknown:
+            raise ValueError(
+                f"{self.family}: unknown task parameter(s) {', '.join(map(repr, unknown))}; "
+                f"valid: {', '.join(self.names)}"
+            )
+        missing = [n for n in self.names if n not in params]
+        if missing:
+            raise ValueError(f"{self.family}: missing task parameter(s) {', '.join(map(repr, missing))}")
+        return {p.name: p.validate(params[p.name]) for p in self.parameters}
+
+
+@dataclass(frozen=True)
+class Target:
+    """A named target task: one fixed parameter vector of its family."""
+
+    name: str
+    family: str
+    meaning: str
+    params: Params
+
+
+def _parse_parameter(family: str, raw: Mapping[str, Any]) -> Parameter:
+    kind = raw.get("kind")
+    if kind == "categorical":
+        return Parameter(raw["name"], "categorical", raw["meaning"], raw.get("unit", "-"),
+                         choices=tuple(str(c) for c in raw["choices"]))
+    if kind == "continuous":
+        low, high = float(raw["low"]), float(raw["high"])
+        if not low < high:
+            raise ValueError(f"{family} spec: parameter {raw['name']!r} needs low < high")
+        return Parameter(raw["name"], "continuous", raw["meaning"], raw.get("unit", "-"),
+                         low=low, high=high)
+    raise ValueError(f"{family} spec: parameter {raw.get('name')!r} has kind {kind!r}; "
+                     "allowed: 'categorical', 'continuous'")
+
+
+@functools.cache
+def _load(family: str) -> tuple[TaskSpace, tuple[Target, ...]]:
+    raw = yaml.safe_load((tasks_dir() / _SPEC_FILES[family]).read_text())
+    space = TaskSpace(family, tuple(_parse_parameter(family, p) for p in raw["parameters"]))
+    targets = tuple(
+        Target(name, family, body.get("meaning", ""), space.validate(body["params"]))
+        for name, body in raw.get("targets", {}).items()
+    )
+    return space, targets
+
+
+def families() -> tuple[str, ...]:
+    """Names of the task families."""
+    return tuple(_SPEC_FILES)
+
+
+def task_space(family: str) -> TaskSpace:
+    """The parameter space of a family ("PushEnv" or "TidyEnv")."""
+    if family not in _SPEC_FILES:
+        raise ValueError(f"unknown task family {family!r}; valid: {', '.join(_SPEC_FILES)}")
+    return _load(family)[0]
+
+
+def targets(family: str | None = None) -> dict[str, Target]:
+    """Target tasks by name, for one family or all of them."""
+    chosen = [family] if family is not None else list(_SPEC_FILES)
+    for name in chosen:
+        task_space(name)
+    return {t.name: t for name in chosen for t in _load(name)[1]}

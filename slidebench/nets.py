@@ -1,0 +1,87 @@
+"""Network pieces shared by every learner: the observation layout and the object-centric encoder.
+
+The paper ("Implementation Details") uses an object-centric feature extractor (adapted from CAVIN,
+Fang et al. 2019) for the actor, the critics and the Q-network, with 64-unit fully connected layers.
+Ours: one per-object MLP shared across object slots, masked mean- and max-pooling over present
+objects, concatenated with an MLP of the gripper features. The observation's fixed slot count and
+presence mask keep every tensor shape independent of how many objects a task has.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import nn
+
+OBS_KEYS = ("gripper", "objects", "object_mask")
+
+
+@dataclass(frozen=True)
+class ObsLayout:
+    """Shapes of one observation: gripper features, object slots x features, presence mask."""
+
+    gripper_dim: int
+    n_slots: int
+    object_dim: int
+
+    @property
+    def flat_dim(self) -> int:
+        return self.gripper_dim + self.n_slots * (self.object_dim + 1)
+
+    @classmethod
+    def from_observation(cls, obs: Mapping[str, np.ndarray]) -> ObsLayout:
+        n_slots, object_dim = np.shape(obs["objects"])
+        return cls(int(np.shape(obs["gripper"])[0]), int(n_slots), int(object_dim))
+
+    def flatten(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
+        """One float32 vector [gripper, objects (row-major), mask]: the replay/storage format."""
+        return np.concatenate([
+            np.asarray(obs["gripper"], np.float32).ravel(),
+            np.asarray(obs["objects"], np.float32).ravel(),
+            np.asarray(obs["object_mask"], np.float32).ravel(),
+        ])
+
+    def split(self, flat: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Inverse of `flatten` on a batch [..., flat_dim] -> gripper, objects [.., N, F], mask."""
+        g = self.gripper_dim
+        o = self.n_slots * self.object_dim
+        gripper = flat[..., :g]
+        objects = flat[..., g:g + o].reshape(*flat.shape[:-1], self.n_slots, self.object_dim)
+        mask = flat[..., g + o:]
+        return gripper, objects, mask
+
+
+def mlp(in_dim: int, hidden: int, out_dim: int, layers: int = 2) -> nn.Sequential:
+    """`layers` hidden ReLU layers of `hidden` units, then a linear head."""
+    modules: list[nn.Module] = []
+    dim = in_dim
+    for _ in range(layers):
+        modules += [nn.Linear(dim, hidden), nn.ReLU()]
+        dim = hidden
+    modules.append(nn.Linear(dim, out_dim))
+    return nn.Sequential(*modules)
+
+
+class ObjectCentricEncoder(nn.Module):
+    """Flat observation [B, flat_dim] -> feature [B, out_dim], invariant to object-slot order."""
+
+    def __init__(self, layout: ObsLayout, hidden: int = 64) -> None:
+        super().__init__()
+        self.layout = layout
+        self.object_net = nn.Sequential(
+            nn.Linear(layout.object_dim, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU()
+        )
+        self.gripper_net = nn.Sequential(nn.Linear(layout.gripper_dim, hidden), nn.ReLU())
+        self.out_dim = 3 * hidden
+
+    def forward(self, flat: torch.Tensor) -> torch.Tensor:
+        gripper, objects, mask = self.layout.split(flat)
+        per_object = self.object_net(objects)                      # [B, N, H]
+        m = mask.unsqueeze(-1)
+        present = m.sum(-2)
+        mean_pool = (per_object * m).sum(-2) / present.clamp(min=1.0)
+        max_pool = (per_object * m - (1.0 - m) * 1e4).amax(-2) * (present > 0.5)
+        return torch.cat([self.gripper_net(gripper), mean_pool, max_pool], dim=-1)
