@@ -1,0 +1,414 @@
+"""The shared tabletop scene and task logic of PushEnv and TidyEnv, and a lean composer Environment.
+
+`TabletopTask` is a composer Task: a table arena, the Sawyer arm driven by a mocap weld on its
+fingertip frame, three object slots and per-category destination markers. Families subclass it for
+their parameters, reward and action. `TabletopEnvironment` is composer's Environment with a step
+path that advances the physics in a few chunks per control step (the end-effector target moves
+along a smooth straight path between chunks) instead of one Python hook call per substep.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import dm_env
+import mujoco
+import numpy as np
+from dm_control import composer, mjcf
+from dm_control.composer.observation import observable
+from dm_env import specs
+
+from slidebench.envs import objects as objs
+from slidebench.envs.robot import NEUTRAL_QPOS, TIP_BELOW_HAND, Sawyer
+from slidebench.envs.spec import Params, TaskSpace
+
+N_SLOTS = 3
+OBJECT_FEATURES = 8              # x, y, z, one-hot category (3), size, mass
+EPISODE_STEPS = 20               # paper: "Each episode terminates after 20 steps"
+TABLE_HALF = (0.45, 0.5, 0.02)   # table top half-extents; the top surface is z = 0
+ROBOT_BASE = (-0.75, 0.0, 0.0)   # Sawyer base behind the table edge, at table height
+TABLE_CONTACT_Z = 0.001          # fingertips below this height touch the table
+
+ParamsSource = Mapping[str, Any] | Callable[[np.random.Generator], Mapping[str, Any]] | None
+
+
+@dataclass(frozen=True)
+class Motion:
+    """Physics timing of one control step and the end-effector speed limit.
+
+    Our choice: 5 ms steps (stable for these light objects with the implicit-fast integrator),
+    60 substeps = 0.3 s per control step, at most 0.15 m of end-effector travel per step on a
+    cosine velocity profile (peak 0.79 m/s) so that a pushed object stops within a few cm.
+    The target is re-set every `chunk` substeps (12 chunks per control step).
+    """
+
+    timestep: float = 0.005
+    substeps: int = 60
+    chunk: int = 5
+    max_travel: float = 0.15
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """Axis-aligned box that normalised actions in [-1, 1] map onto (fingertip position, m)."""
+
+    low: tuple[float, float, float]
+    high: tuple[float, float, float]
+
+    def to_position(self, action: np.ndarray) -> np.ndarray:
+        low, high = np.asarray(self.low), np.asarray(self.high)
+        return low + (np.clip(action[:3], -1.0, 1.0) + 1.0) * 0.5 * (high - low)
+
+    def to_action(self, position: np.ndarray) -> np.ndarray:
+        low, high = np.asarray(self.low), np.asarray(self.high)
+        return np.clip(2.0 * (np.asarray(position) - low) / (high - low) - 1.0, -1.0, 1.0)
+
+
+class TableArena(composer.Arena):
+    """A table with a floor, a light, an overview camera and a mocap target for the hand."""
+
+    def _build(self, name: str = "table") -> None:
+        super()._build(name=name)
+        root = self._mjcf_root
+        root.visual.quality.shadowsize = 0      # 1.3 ms vs 43 ms per 256x256 frame here
+        root.visual.quality.offsamples = 0
+        root.visual.headlight.ambient = (0.5, 0.5, 0.5)
+        root.worldbody.add("geom", name="floor", type="plane", size=(2, 2, 0.1),
+                           pos=(0, 0, -0.75), rgba=(0.8, 0.8, 0.8, 1))
+        self.table = root.worldbody.add(
+            "geom", name="table_top", type="box", size=TABLE_HALF, pos=(0, 0, -TABLE_HALF[2]),
+            rgba=(0.72, 0.6, 0.45, 1), friction=(0.8, 0.005, 0.0001))
+        root.worldbody.add("camera", name="overview", pos=(0.95, 0.0, 0.85),
+                           xyaxes=(0, 1, 0, -0.6, 0, 0.8))
+        root.worldbody.add("camera", name="top", pos=(0.0, 0.0, 1.3), xyaxes=(0, 1, 0, -1, 0, 0))
+        self.mocap = root.worldbody.add("body", name="hand_target", mocap=True, pos=(0, 0, 0.2))
+
+
+class TabletopTask(composer.Task, abc.ABC):
+    """Common scene, episode initialisation, observation and termination of both families."""
+
+    family: str
+    workspace: Workspace
+    actuated_fingers: bool
+    spawn_low: tuple[float, float] = (-0.2, -0.2)
+    spawn_high: tuple[float, float] = (0.2, 0.2)
+    home = (0.0, 0.0, 0.2)
+
+    def __init__(self, space: TaskSpace, params: ParamsSource, seed: int | None,
+                 motion: Motion = Motion()) -> None:
+        self._space = space
+        self._params_source = params
+        self._fixed = space.validate(params) if isinstance(params, Mapping) else None
+        self._rng = np.random.default_rng(seed)
+        self.motion = motion
+        self.params: Params = {}
+        self._arena = TableArena()
+        self._arena.mjcf_model.option.timestep = motion.timestep
+        self._arena.mjcf_model.option.integrator = "implicitfast"
+        self._robot = Sawyer(actuated_fingers=self.actuated_fingers)
+        self._arena.attach(self._robot).pos = ROBOT_BASE
+        self._arena.mjcf_model.equality.add(
+            "weld", name="hand_weld", body1=self._arena.mocap, body2=self._robot.hand,
+            relpose=(0, 0, TIP_BELOW_HAND, 0, 1, 0, 0), solref=(0.02, 1))
+        self._slots = [objs.ObjectSlot(name=f"object{i}") for i in range(N_SLOTS)]
+        for slot in self._slots:
+            self._arena.add_free_entity(slot)
+        self._markers = {
+            c: self._arena.mjcf_model.worldbody.add("body", name=f"{c}_marker", mocap=True,
+                                                    pos=(0, 0, -1)).add(
+                "geom", type="cylinder", size=(0.05, 0.0008), contype=0, conaffinity=0,
+                rgba=objs.CATEGORY_RGBA[c][:3] + (0.45,), group=2)
+            for c in objs.CATEGORIES
+        }
+        self._build_family(self._arena)
+        self._ids: dict[str, Any] | None = None
+        self._steps = 0
+        self._collided = False
+        self._target = np.array(self.home)
+        self._start = np.array(self.home)
+        self._home_qpos: np.ndarray | None = None
+        self.set_timesteps(control_timestep=motion.timestep * motion.substeps,
+                           physics_timestep=motion.timestep)
+        self._observables = {
+            "gripper": observable.Generic(self._gripper_features),
+            "objects": observable.Generic(self._object_features),
+            "object_mask": observable.Generic(self._object_mask),
+        }
+        for obs in self._observables.values():
+            obs.enabled = True
+
+    # ----- family hooks -------------------------------------------------------------------
+    def _build_family(self, arena: TableArena) -> None:
+        """Add family-specific static geometry (racks) to the arena."""
+
+    @abc.abstractmethod
+    def _apply_family_params(self, physics: mjcf.Physics, params: Params) -> None:
+        """Place markers and edit family geometry for a new episode's parameters."""
+
+    @abc.abstractmethod
+    def _reward(self, physics: mjcf.Physics) -> float:
+        """This step's reward; called once after each control step."""
+
+    def _finger_command(self, action: np.ndarray) -> float | None:
+        """Target finger closure in [0, 1] (1 = closed), or None when the fingers are fixed."""
+        return None
+
+    def _avoid_regions(self, params: Params) -> list[tuple[np.ndarray, float]]:
+        """Discs (centre, radius) where an object must not start, e.g. its own goal."""
+        return []
+
+    # ----- composer Task API ---------------------------------------------------------------
+    @property
+    def root_entity(self) -> composer.Entity:
+        return self._arena
+
+    @property
+    def observables(self) -> dict:
+        return self._observables
+
+    @property
+    def robot(self) -> Sawyer:
+        return self._robot
+
+    @property
+    def space(self) -> TaskSpace:
+        return self._space
+
+    def action_spec(self, physics: mjcf.Physics) -> specs.BoundedArray:
+        dim = 4 if self.actuated_fingers else 3
+        low = -np.ones(dim)
+        if self.actuated_fingers:
+            low[3] = 0.0
+        return specs.BoundedArray((dim,), np.float64, low, np.ones(dim), name="action")
+
+    def _resolve_ids(self, physics: mjcf.Physics) -> dict[str, Any]:
+        m = physics.model.ptr
+        name = physics.model.name2id
+        ids: dict[str, Any] = {
+            "tip": name(f"{self._robot.mjcf_model.model}/tip", "site"),
+            "mocap": int(m.body_mocapid[name("hand_target", "body")]),
+            "markers": {c: int(m.body_mocapid[name(f"{c}_marker", "body")])
+                        for c in objs.CATEGORIES},
+            "marker_geoms": {c: int(m.body_geomadr[name(f"{c}_marker", "body")])
+                             for c in objs.CATEGORIES},
+            "slot_geoms": [name(f"object{i}/geom", "geom") for i in range(N_SLOTS)],
+            "arm_qpos": np.array([m.jnt_qposadr[name(f"{self._robot.mjcf_model.model}/{j.name}",
+                                                    "joint")] for j in self._robot.joints]),
+            "fingers_qpos": np.array([
+                m.jnt_qposadr[name(f"{self._robot.mjcf_model.model}/{j.name}", "joint")]
+                for j in self._robot.finger_joints], dtype=int),
+        }
+        # add_free_entity puts the free joint on an attachment frame, the geom's parent body.
+        frames = [m.body_parentid[m.geom_bodyid[g]] for g in ids["slot_geoms"]]
+        ids["slot_qpos"] = np.array([m.jnt_qposadr[m.body_jntadr[b]] for b in frames])
+        ids["slot_dof"] = np.array([m.jnt_dofadr[m.body_jntadr[b]] for b in frames])
+        return ids
+
+    def _settle_home(self, physics: mjcf.Physics) -> np.ndarray:
+        """Arm joint angles holding the fingertip at `home`, found once by letting the weld pull
+        the arm there from Rethink's neutral pose."""
+        m, d = physics.model.ptr, physics.data.ptr
+        ids = self._ids
+        assert ids is not None
+        d.qpos[ids["arm_qpos"]] = NEUTRAL_QPOS
+        d.mocap_pos[ids["mocap"]] = self.home
+        d.qvel[:] = 0
+        mujoco.mj_forward(m, d)
+        for _ in range(3):
+            mujoco.mj_step(m, d, nstep=200)
+            d.qvel[:] = 0
+        return d.qpos[ids["arm_qpos"]].copy()
+
+    def _draw_params(self) -> Params:
+        if self._fixed is not None:
+            return dict(self._fixed)
+        if self._params_source is None:
+            return self._space.sample(self._rng)
+        return self._space.validate(self._params_source(self._rng))
+
+    def after_compile(self, physics: mjcf.Physics, random_state: Any) -> None:
+        # Composer compiles again on the first reset: ids and the home posture are per model.
+        self._ids = self._resolve_ids(physics)
+        self._home_qpos = None
+
+    def initialize_episode(self, physics: mjcf.Physics, random_state: Any) -> None:
+        ids = self._ids
+        assert ids is not None
+        params = self._draw_params()
+        self.params = params
+        m, d = physics.model.ptr, physics.data.ptr
+        for i, geom in enumerate(ids["slot_geoms"]):
+            category = params[f"object{i}_category"]
+            objs.reshape(m, geom, None if category == "none" else category,
+                         params[f"object{i}_size"])
+        self._apply_family_params(physics, params)
+        objs.finalize_edits(m, d)
+        if self._home_qpos is None:
+            self._home_qpos = self._settle_home(physics)
+        d.qpos[:] = m.qpos0
+        d.qvel[:] = 0
+        d.qpos[ids["arm_qpos"]] = self._home_qpos
+        d.mocap_pos[ids["mocap"]] = self.home
+        d.mocap_quat[ids["mocap"]] = (1, 0, 0, 0)
+        self._place_objects(d, params)
+        if self.actuated_fingers:
+            d.ctrl[:] = 0.0
+        self._start = np.array(self.home)
+        self._target = np.array(self.home)
+        self._steps = 0
+        self._collided = False
+        self._on_episode_start(physics)
+
+    def _on_episode_start(self, physics: mjcf.Physics) -> None:
+        """Family bookkeeping after the initial state is set (before the first observation)."""
+
+    def _place_objects(self, d: mujoco.MjData, params: Params) -> None:
+        """rho(s|w): uniform non-overlapping placements at rest on the table."""
+        ids = self._ids
+        assert ids is not None
+        placed: list[tuple[np.ndarray, float]] = []
+        avoid = self._avoid_regions(params)
+        for i in range(N_SLOTS):
+            adr = ids["slot_qpos"][i]
+            category = params[f"object{i}_category"]
+            if category == "none":
+                d.qpos[adr:adr + 7] = (0.3 * i, 0.0, objs.PARK_Z, 1, 0, 0, 0)
+                continue
+            spec = objs.CATEGORY_SPECS[category]
+            radius = spec.footprint_radius(params[f"object{i}_size"])
+            for _ in range(200):
+                xy = self._rng.uniform(self.spawn_low, self.spawn_high)
+                clear = all(np.linalg.norm(xy - c) > radius + r + 0.01 for c, r in placed)
+                free = all(np.linalg.norm(xy - c) > r for c, r in avoid)
+                if clear and free:
+                    break
+            placed.append((xy, radius))
+            yaw = self._rng.uniform(-np.pi, np.pi)
+            d.qpos[adr:adr + 7] = (xy[0], xy[1], spec.half_height(params[f"object{i}_size"]),
+                                   np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+
+    def before_step(self, physics: mjcf.Physics, action: np.ndarray, random_state: Any) -> None:
+        action = np.asarray(action, dtype=np.float64)
+        goal = self.workspace.to_position(action)
+        ids = self._ids
+        assert ids is not None
+        self._start = physics.data.ptr.mocap_pos[ids["mocap"]].copy()
+        delta = goal - self._start
+        dist = float(np.linalg.norm(delta))
+        if dist > self.motion.max_travel:
+            delta *= self.motion.max_travel / dist
+        self._target = self._start + delta
+        closure = self._finger_command(action)
+        if closure is not None:
+            physics.data.ptr.ctrl[:] = (1.0 - closure) * 0.04
+        self._before_motion(physics)
+
+    def _before_motion(self, physics: mjcf.Physics) -> None:
+        """Family bookkeeping before the physics advances (e.g. previous object positions)."""
+
+    def before_chunk(self, d: mujoco.MjData, fraction: float) -> None:
+        """Move the hand target to `fraction` of this step's path (cosine velocity profile)."""
+        s = 0.5 - 0.5 * np.cos(np.pi * fraction)
+        d.mocap_pos[self._ids["mocap"]] = self._start + s * (self._target - self._start)
+
+    def after_chunk(self, d: mujoco.MjData) -> None:
+        if d.site_xpos[self._ids["tip"], 2] < TABLE_CONTACT_Z:
+            self._collided = True
+
+    def after_step(self, physics: mjcf.Physics, random_state: Any) -> None:
+        self._steps += 1
+        self._last_reward = self._reward(physics)
+
+    def get_reward(self, physics: mjcf.Physics) -> float:
+        return self._last_reward
+
+    def get_discount(self, physics: mjcf.Physics) -> float:
+        return 0.0 if self._collided else 1.0
+
+    def should_terminate_episode(self, physics: mjcf.Physics) -> bool:
+        return self._collided or self._steps >= EPISODE_STEPS
+
+    # ----- observations ---------------------------------------------------------------------
+    def observation(self, physics: mjcf.Physics) -> dict[str, np.ndarray]:
+        """The current observation, as the enabled observables report it."""
+        return {"gripper": self._gripper_features(physics),
+                "objects": self._object_features(physics),
+                "object_mask": self._object_mask(physics)}
+
+    def object_positions(self, physics: mjcf.Physics) -> np.ndarray:
+        """[N_SLOTS, 3] object centres (parked slots report their parking spot)."""
+        q = physics.data.ptr.qpos
+        return np.stack([q[a:a + 3] for a in self._ids["slot_qpos"]])
+
+    def _gripper_features(self, physics: mjcf.Physics) -> np.ndarray:
+        return physics.data.ptr.site_xpos[self._ids["tip"]].copy()
+
+    def _object_features(self, physics: mjcf.Physics) -> np.ndarray:
+        feats = np.zeros((N_SLOTS, OBJECT_FEATURES))
+        positions = self.object_positions(physics)
+        m = physics.model.ptr
+        for i in range(N_SLOTS):
+            category = self.params.get(f"object{i}_category", "none")
+            if category == "none":
+                continue
+            feats[i, :3] = positions[i]
+            feats[i, 3 + objs.CATEGORIES.index(category)] = 1.0
+            feats[i, 6] = self.params[f"object{i}_size"]
+            feats[i, 7] = m.body_mass[m.geom_bodyid[self._ids["slot_geoms"][i]]]
+        return feats
+
+    def _object_mask(self, physics: mjcf.Physics) -> np.ndarray:
+        return np.array([float(self.params.get(f"object{i}_category", "none") != "none")
+                         for i in range(N_SLOTS)])
+
+    def set_marker(self, d: mujoco.MjData, m: mujoco.MjModel, category: str,
+                   pos: np.ndarray, radius: float) -> None:
+        """Show a category's destination marker (a flat disc) at `pos` with `radius`."""
+        d.mocap_pos[self._ids["markers"][category]] = pos
+        g = self._ids["marker_geoms"][category]
+        m.geom_size[g, 0] = radius
+        m.geom_rbound[g] = float(np.hypot(radius, m.geom_size[g, 1]))
+        m.geom_aabb[g, 3:5] = radius
+
+
+class TabletopEnvironment(composer.Environment):
+    """composer.Environment whose control step advances the physics in chunks of raw mj_step.
+
+    Stock composer calls Python hooks and the observation updater at every substep (0.62x the
+    speed of raw MuJoCo here). No observable of ours needs substep buffering, delay or noise,
+    and the only intra-step control is the hand-target path, so one hook per chunk and one
+    observation read per control step are exact for this task.
+    """
+
+    def step(self, action: np.ndarray) -> dm_env.TimeStep:
+        if self._reset_next_step:
+            self._reset_next_step = False
+            return self.reset()
+        task: TabletopTask = self._task
+        self._hooks.before_step(self._physics_proxy, action, self._random_state)
+        m, d = self._physics.model.ptr, self._physics.data.ptr
+        n_chunks = task.motion.substeps // task.motion.chunk
+        for i in range(n_chunks):
+            task.before_chunk(d, (i + 1) / n_chunks)
+            mujoco.mj_step(m, d, task.motion.chunk)
+            task.after_chunk(d)
+        mujoco.mj_kinematics(m, d)
+        self._hooks.after_step(self._physics_proxy, self._random_state)
+        reward = task.get_reward(self._physics_proxy)
+        discount = task.get_discount(self._physics_proxy)
+        # Read the observables once per control step; composer's updater would schedule one
+        # read per substep, and these observables have no buffering, delay or noise.
+        obs = task.observation(self._physics_proxy)
+        if task.should_terminate_episode(self._physics_proxy):
+            self._reset_next_step = True
+            return dm_env.TimeStep(dm_env.StepType.LAST, reward, discount, obs)
+        return dm_env.TimeStep(dm_env.StepType.MID, reward, discount, obs)
+
+
+def make_environment(task: TabletopTask, seed: int | None) -> TabletopEnvironment:
+    """Wrap a task in the lean environment (no MJCF recompiles between episodes)."""
+    return TabletopEnvironment(task, random_state=seed, strip_singleton_obs_buffer_dim=True,
+                               recompile_mjcf_every_episode=False, legacy_step=False)
