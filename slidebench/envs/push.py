@@ -8,14 +8,19 @@ towards its goal, positive or negative.
 
 from __future__ import annotations
 
+import dm_env
 import numpy as np
 from dm_control import mjcf
 
 from slidebench.envs import objects as objs
 from slidebench.envs.spec import Params, TaskSpace
-from slidebench.envs.tabletop import N_SLOTS, ParamsSource, TabletopTask, Workspace
+from slidebench.envs.tabletop import N_SLOTS, ParamsSource, TabletopTask, Workspace, object_state
 
 REWARD_SCALE = 5.0   # reward per metre of progress; our choice: an object ~0.3 m away is worth ~1.5
+
+
+TRAVEL_Z = 0.14      # oracle: travel height, above the tallest can (0.084 m)
+CLOSE = 0.015        # oracle: a waypoint counts as reached within this distance
 
 
 def goal_distance(xy: np.ndarray, goal: np.ndarray, goal_size: float) -> float:
@@ -68,3 +73,67 @@ class PushTask(TabletopTask):
 
     def _reward(self, physics: mjcf.Physics) -> float:
         return REWARD_SCALE * float(np.sum(self._previous - self._distances(physics)))
+
+    def make_oracle(self) -> PushOracle:
+        return PushOracle(self)
+
+
+class PushOracle:
+    """Push each object that is outside its goal: line up behind it, slide it in, lift away."""
+
+    def __init__(self, task: PushTask) -> None:
+        self.task = task
+        self._active: int | None = None
+        self._phase = "travel"
+
+    def _pending(self, obs: dict) -> list[int]:
+        goals = self.task.goals()
+        out = []
+        for i in range(N_SLOTS):
+            category, _, pos = object_state(self.task, obs, i)
+            if category == "none":
+                continue
+            centre, radius = goals[category]
+            if np.linalg.norm(pos[:2] - centre) > 0.5 * radius:
+                out.append(i)
+        return out
+
+    def __call__(self, timestep: dm_env.TimeStep) -> np.ndarray:
+        if timestep.first():
+            self._active, self._phase = None, "travel"
+        obs = timestep.observation
+        tip = np.asarray(obs["gripper"][:3])
+        pending = self._pending(obs)
+        if self._active not in pending:
+            self._active = min(pending, key=lambda j: np.linalg.norm(
+                obs["objects"][j, :2] - tip[:2])) if pending else None
+            self._phase = "travel"
+        if self._active is None:
+            return self.task.workspace.to_action(np.array([tip[0], tip[1], TRAVEL_Z]))
+        category, size, pos = object_state(self.task, obs, self._active)
+        centre, _ = self.task.goals()[category]
+        to_goal = centre - pos[:2]
+        u = to_goal / max(np.linalg.norm(to_goal), 1e-6)
+        reach = objs.CATEGORY_SPECS[category].footprint_radius(size) + 0.02
+        behind = pos[:2] - u * reach
+        push_z = 0.012
+        offset = tip[:2] - behind
+        lateral = abs(offset[0] * u[1] - offset[1] * u[0])
+        along = float(np.dot(tip[:2] - pos[:2], u))
+        lined_up = lateral < 0.012 and -reach - 0.03 < along < 0.0 and tip[2] < 0.04
+        if self._phase == "push" and not lined_up:
+            self._phase = "travel"
+        if self._phase == "travel":
+            if lined_up:
+                self._phase = "push"
+            elif tip[2] < 0.04 and along < 0.0 and np.linalg.norm(tip[:2] - behind) < 0.08:
+                return self.task.workspace.to_action(np.array([*behind, push_z]))
+            elif tip[2] < TRAVEL_Z - 0.03 and np.linalg.norm(tip[:2] - behind) > CLOSE:
+                return self.task.workspace.to_action(np.array([tip[0], tip[1], TRAVEL_Z]))
+            elif np.linalg.norm(tip[:2] - behind) > CLOSE:
+                return self.task.workspace.to_action(np.array([*behind, TRAVEL_Z]))
+            else:
+                return self.task.workspace.to_action(np.array([*behind, push_z]))
+        distance = float(np.linalg.norm(to_goal))
+        return self.task.workspace.to_action(
+            np.array([*(tip[:2] + u * min(distance, 0.15)), push_z]))

@@ -67,6 +67,13 @@ class Workspace:
         return np.clip(2.0 * (np.asarray(position) - low) / (high - low) - 1.0, -1.0, 1.0)
 
 
+def object_state(task: TabletopTask, obs: Mapping[str, np.ndarray], i: int
+                 ) -> tuple[str, float, np.ndarray]:
+    """Category, size and centre of object slot i (for the scripted oracles)."""
+    return (task.params[f"object{i}_category"], float(task.params[f"object{i}_size"]),
+            np.asarray(obs["objects"][i, :3]))
+
+
 class TableArena(composer.Arena):
     """A table with a floor, a light, an overview camera and a mocap target for the hand."""
 
@@ -155,6 +162,14 @@ class TabletopTask(composer.Task, abc.ABC):
     def _finger_command(self, action: np.ndarray) -> float | None:
         """Target finger closure in [0, 1] (1 = closed), or None when the fingers are fixed."""
         return None
+
+    @abc.abstractmethod
+    def make_oracle(self) -> Callable[[dm_env.TimeStep], np.ndarray]:
+        """The family's scripted oracle policy for this task instance."""
+
+    def reseed(self, seed: int | None) -> None:
+        """Restart the task's random stream (parameters and placements)."""
+        self._rng = np.random.default_rng(seed)
 
     def _avoid_regions(self, params: Params) -> list[tuple[np.ndarray, float]]:
         """Discs (centre, radius) where an object must not start, e.g. its own goal."""

@@ -1,0 +1,197 @@
+"""TidyEnv: put objects of each category on top of, or beneath, one of two racks.
+
+Paper ("Experiment Setup"): 12 task parameters (object properties, a categorical destination per
+category, the rack height); the robot can open and close its fingers (4-D action, the last in
+[0, 1]); it observes the gripper position, the finger status and the objects; the reward is a sparse
+1 when an object reaches its correct destination.
+"""
+
+from __future__ import annotations
+
+import dm_env
+import numpy as np
+from dm_control import mjcf
+
+from slidebench.envs import objects as objs
+from slidebench.envs.robot import FINGER_TRAVEL
+from slidebench.envs.spec import Params, TaskSpace
+from slidebench.envs.tabletop import N_SLOTS, ParamsSource, TableArena, TabletopTask, Workspace
+
+RACK_Y = (0.26, -0.26)     # rack0 on the robot's left, rack1 on its right
+RACK_X = 0.05
+RACK_HALF_DEPTH = 0.07     # half-extent of a shelf along y
+PLATE_HALF_THICKNESS = 0.006
+LEG_HALF_WIDTH = 0.006
+
+
+class TidyTask(TabletopTask):
+    """TidyEnv as a composer task: 3-D end-effector targets plus finger closure."""
+
+    family = "TidyEnv"
+    actuated_fingers = True
+    workspace = Workspace(low=(-0.3, -0.36, -0.01), high=(0.3, 0.36, 0.35))
+    spawn_low = (-0.2, -0.12)
+    spawn_high = (0.2, 0.12)
+
+    def __init__(self, space: TaskSpace, params: ParamsSource, seed: int | None) -> None:
+        self._rack_bodies: list[dict[str, mjcf.Element]] = []
+        super().__init__(space, params, seed)
+        self._rewarded = np.zeros(N_SLOTS, dtype=bool)
+
+    def _build_family(self, arena: TableArena) -> None:
+        for k in range(2):
+            parts = {}
+            for part in ("plate", "leg0", "leg1"):
+                body = arena.mjcf_model.worldbody.add("body", name=f"rack{k}_{part}")
+                body.add("geom", name=f"rack{k}_{part}", type="box", size=(0.05, 0.05, 0.05),
+                         rgba=(0.55, 0.45, 0.35, 1), friction=(0.8, 0.005, 0.0001))
+                parts[part] = body
+            self._rack_bodies.append(parts)
+
+    def rack_geometry(self, params: Params | None = None) -> list[dict[str, float]]:
+        """Per rack: centre x/y, half length along x, shelf height (bottom face) above the table."""
+        p = self.params if params is None else params
+        return [{"x": RACK_X, "y": RACK_Y[k], "half_length": 0.5 * p["rack_length"],
+                 "height": float(p[f"rack{k}_height"])} for k in range(2)]
+
+    def _apply_family_params(self, physics: mjcf.Physics, params: Params) -> None:
+        m, d = physics.model.ptr, physics.data.ptr
+        for k, rack in enumerate(self.rack_geometry(params)):
+            hl, h = rack["half_length"], rack["height"]
+            boxes = {
+                "plate": ((rack["x"], rack["y"], h + PLATE_HALF_THICKNESS),
+                          (hl, RACK_HALF_DEPTH, PLATE_HALF_THICKNESS)),
+                "leg0": ((rack["x"] - hl + LEG_HALF_WIDTH, rack["y"], 0.5 * h),
+                         (LEG_HALF_WIDTH, RACK_HALF_DEPTH, 0.5 * h)),
+                "leg1": ((rack["x"] + hl - LEG_HALF_WIDTH, rack["y"], 0.5 * h),
+                         (LEG_HALF_WIDTH, RACK_HALF_DEPTH, 0.5 * h)),
+            }
+            for part, (pos, half) in boxes.items():
+                body = m.body(f"rack{k}_{part}").id
+                geom = m.body_geomadr[body]
+                m.body_pos[body] = pos
+                m.geom_size[geom] = half
+                m.geom_aabb[geom] = (0.0, 0.0, 0.0, *half)
+                m.geom_rbound[geom] = float(np.linalg.norm(half))
+                m.bvh_aabb[m.body_bvhadr[body]] = (0.0, 0.0, 0.0, *half)
+        for category in objs.CATEGORIES:
+            where = params[f"{category}_destination"]
+            if where == "table":
+                self.set_marker(d, m, category, np.array([0.0, 0.0, -1.0]), 0.03)
+                continue
+            rack = self.rack_geometry(params)[int(where[4])]
+            z = rack["height"] + 2 * PLATE_HALF_THICKNESS + 0.001 if where.endswith("top") \
+                else 0.001
+            self.set_marker(d, m, category, np.array([rack["x"], rack["y"], z]), 0.04)
+
+    def _finger_command(self, action: np.ndarray) -> float | None:
+        return float(np.clip(action[3], 0.0, 1.0))
+
+    def _gripper_features(self, physics: mjcf.Physics) -> np.ndarray:
+        q = physics.data.ptr.qpos[self._ids["fingers_qpos"]]
+        closed = 1.0 - float(np.mean(q)) / FINGER_TRAVEL
+        return np.append(physics.data.ptr.site_xpos[self._ids["tip"]], closed)
+
+    def at_destination(self, physics: mjcf.Physics) -> np.ndarray:
+        """Per slot: whether the object is at its category's destination (rack destinations only;
+        objects whose category belongs on the table never count)."""
+        positions = self.object_positions(physics)
+        racks = self.rack_geometry()
+        out = np.zeros(N_SLOTS, dtype=bool)
+        for i in range(N_SLOTS):
+            category = self.params[f"object{i}_category"]
+            if category == "none" or self.params[f"{category}_destination"] == "table":
+                continue
+            where = self.params[f"{category}_destination"]
+            rack = racks[int(where[4])]
+            x, y, z = positions[i]
+            half_h = objs.CATEGORY_SPECS[category].half_height(self.params[f"object{i}_size"])
+            inside = (abs(x - rack["x"]) < rack["half_length"] - LEG_HALF_WIDTH
+                      and abs(y - rack["y"]) < RACK_HALF_DEPTH)
+            shelf_top = rack["height"] + 2 * PLATE_HALF_THICKNESS
+            if where.endswith("top"):
+                out[i] = inside and abs(z - half_h - shelf_top) < 0.01   # resting on the shelf
+            else:
+                out[i] = inside and z < rack["height"] and z - half_h < 0.01
+        return out
+
+    def _on_episode_start(self, physics: mjcf.Physics) -> None:
+        self._rewarded = np.zeros(N_SLOTS, dtype=bool)
+
+    def make_oracle(self) -> TidyOracle:
+        return TidyOracle(self)
+
+    def _reward(self, physics: mjcf.Physics) -> float:
+        arrived = self.at_destination(physics) & ~self._rewarded
+        self._rewarded |= arrived
+        return float(arrived.sum())
+
+
+class TidyOracle:
+    """Pick each object whose category belongs on or under a rack, carry it there, release it."""
+
+    def __init__(self, task: TidyTask) -> None:
+        self.task = task
+        self._plan: list[tuple[np.ndarray, float]] = []
+        self._active: int | None = None
+        self._issued = 0
+        self._done: set[int] = set()
+
+    def _pending(self) -> list[int]:
+        p = self.task.params
+        return [i for i in range(N_SLOTS) if p[f"object{i}_category"] != "none"
+                and p[f"{p[f'object{i}_category']}_destination"] != "table"
+                and i not in self._done]
+
+    def _make_plan(self, i: int, obs: dict) -> list[tuple[np.ndarray, float]]:
+        """Waypoints (fingertip position, finger closure) for one pick-and-place."""
+        p = self.task.params
+        category = p[f"object{i}_category"]
+        size = float(p[f"object{i}_size"])
+        half_h = objs.CATEGORY_SPECS[category].half_height(size)
+        pos = np.asarray(obs["objects"][i, :3])
+        where = p[f"{category}_destination"]
+        rack = self.task.rack_geometry()[int(where[4])]
+        grasp_z = max(0.01, pos[2] - 0.02)
+        shelf_top = rack["height"] + 2 * PLATE_HALF_THICKNESS
+        plan = [(np.array([pos[0], pos[1], 0.12]), 0.0),
+                (np.array([pos[0], pos[1], grasp_z]), 0.0),
+                (np.array([pos[0], pos[1], grasp_z]), 1.0)]
+        if where.endswith("top"):
+            carry_z = shelf_top + 2 * half_h + 0.04
+            drop = np.array([rack["x"], rack["y"], shelf_top + grasp_z + 0.01])
+            plan += [(np.array([pos[0], pos[1], carry_z]), 1.0),
+                     (np.array([rack["x"], rack["y"], carry_z]), 1.0),
+                     (drop, 1.0), (drop, 0.0), (drop + (0, 0, 0.08), 0.0)]
+        else:
+            side = -np.sign(rack["y"])
+            low_z = grasp_z + 0.01
+            front = np.array([rack["x"], rack["y"] + side * (RACK_HALF_DEPTH + 0.05), low_z])
+            inside = np.array([rack["x"], rack["y"] + side * 0.01, low_z])
+            plan += [(np.array([pos[0], pos[1], low_z]), 1.0), (front, 1.0), (inside, 1.0),
+                     (inside, 0.0), (front, 0.0)]
+        return plan
+
+    def __call__(self, timestep: dm_env.TimeStep) -> np.ndarray:
+        obs = timestep.observation
+        if timestep.first():
+            self._plan, self._active, self._issued, self._done = [], None, 0, set()
+        if self._active is not None and not self._plan:
+            self._done.add(self._active)
+            self._active = None
+        pending = self._pending()
+        if self._active is None and pending:
+            self._active = pending[0]
+            self._plan = self._make_plan(self._active, obs)
+            self._issued = 0
+        tip = np.asarray(obs["gripper"][:3])
+        # A waypoint is done once the fingertip is there and it was commanded at least once
+        # (a finger-only waypoint takes exactly one step).
+        while self._plan and self._issued > 0 and np.linalg.norm(tip - self._plan[0][0]) < 0.02:
+            self._plan.pop(0)
+            self._issued = 0
+        if not self._plan:
+            return np.append(self.task.workspace.to_action(tip + (0, 0, 0.05)), 0.0)
+        self._issued += 1
+        target, closure = self._plan[0]
+        return np.append(self.task.workspace.to_action(target), closure)
