@@ -167,6 +167,11 @@ class TabletopTask(composer.Task, abc.ABC):
     def make_oracle(self) -> Callable[[dm_env.TimeStep], np.ndarray]:
         """The family's scripted oracle policy for this task instance."""
 
+    @property
+    def rng(self) -> np.random.Generator:
+        """The task's random stream (parameters and placements); checkpointed by the loop."""
+        return self._rng
+
     def reseed(self, seed: int | None) -> None:
         """Restart the task's random stream (parameters and placements)."""
         self._rng = np.random.default_rng(seed)

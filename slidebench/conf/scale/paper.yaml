@@ -1,0 +1,6 @@
+# @package _global_
+# The paper's protocol ("Quantitative Results in Target Tasks"): 500K pre-training iterations,
+# 800k target iterations, 50 evaluation episodes every 10k iterations.
+budget: {pretrain_iters: 500000, target_iters: 800000, eval_every: 10000, eval_episodes: 50, checkpoint_every: 10000}
+method:
+  stage: {replay_capacity: 1000000, warmup: 1000}

@@ -1,0 +1,5 @@
+# @package _global_
+# Seconds, for CI: proves the pipeline runs end to end, not that anything is learned.
+budget: {pretrain_iters: 200, target_iters: 200, eval_every: 100, eval_episodes: 2, checkpoint_every: 100}
+method:
+  stage: {replay_capacity: 5000, warmup: 64}

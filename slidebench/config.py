@@ -1,0 +1,74 @@
+"""Typed config sections: a hydra/OmegaConf mapping -> a learner's config dataclass, checked.
+
+Every learner config is a dataclass whose fields document their defaults and sources. A mapping
+from the yaml is turned into one here; an unknown key or a value of the wrong type raises one
+ValueError that names the full key and the allowed keys or type, before any compute starts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+import typing
+from collections.abc import Mapping
+from typing import Any, Literal, TypeVar
+
+T = TypeVar("T")
+
+
+def _check(where: str, value: Any, annotation: Any) -> Any:
+    origin = typing.get_origin(annotation)
+    if annotation is Any:
+        return value
+    if origin is Literal:
+        choices = typing.get_args(annotation)
+        if value not in choices:
+            raise ValueError(f"{where}: got {value!r}, expected one of {', '.join(map(repr, choices))}")
+        return value
+    if origin in (typing.Union, types.UnionType):
+        errors = []
+        for option in typing.get_args(annotation):
+            if option is type(None):
+                if value is None:
+                    return None
+                continue
+            try:
+                return _check(where, value, option)
+            except ValueError as err:
+                errors.append(str(err))
+        raise ValueError(errors[0] if errors else f"{where}: got {value!r}")
+    if origin is tuple:
+        args = typing.get_args(annotation)
+        if not isinstance(value, list | tuple) or len(value) != len(args):
+            raise ValueError(f"{where}: got {value!r}, expected a list of {len(args)} values")
+        return tuple(_check(f"{where}[{i}]", v, a) for i, (v, a) in enumerate(zip(value, args)))
+    if annotation is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ValueError(f"{where}: got {value!r}, expected a number")
+        return float(value)
+    if annotation is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{where}: got {value!r}, expected an integer")
+        return value
+    if annotation is bool:
+        if not isinstance(value, bool):
+            raise ValueError(f"{where}: got {value!r}, expected true or false")
+        return value
+    if annotation is str:
+        if not isinstance(value, str):
+            raise ValueError(f"{where}: got {value!r}, expected a string")
+        return value
+    return value
+
+
+def build(cls: type[T], mapping: Mapping[str, Any] | None, where: str) -> T:
+    """`cls(**mapping)` with every key and value checked against the dataclass's fields."""
+    mapping = dict(mapping or {})
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(mapping) - set(fields))
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; "
+                         f"allowed: {', '.join(fields)}")
+    hints = typing.get_type_hints(cls)
+    values = {k: _check(f"{where}.{k}", v, hints[k]) for k, v in mapping.items()}
+    return cls(**values)

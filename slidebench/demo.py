@@ -1,0 +1,49 @@
+"""Roll out the scripted oracle (and a uniform-random policy) on every target task; print returns.
+
+`python -m slidebench.demo [--episodes N] [--seed S]` — the quick-start check that the task
+families are installed, physically solvable, and that their oracle reference returns hold here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from slidebench.envs.oracle import oracle
+from slidebench.envs.registry import make_env
+from slidebench.envs.spec import targets
+
+
+def episode_return(env, policy) -> float:  # type: ignore[no-untyped-def]
+    """Undiscounted return of one episode of `policy` (timestep -> action)."""
+    timestep = env.reset()
+    total = 0.0
+    while not timestep.last():
+        timestep = env.step(policy(timestep))
+        total += float(timestep.reward)
+    return total
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    print(f"{'target':<11} {'oracle mean ± std':>20} {'random mean':>12} {'s':>6}")
+    for name in targets():
+        start = time.perf_counter()
+        env = make_env(name, seed=args.seed)
+        policy = oracle(env)
+        spec = env.action_spec()
+        rng = np.random.default_rng(args.seed)
+        ours = [episode_return(env, policy) for _ in range(args.episodes)]
+        rand = [episode_return(env, lambda _t: rng.uniform(spec.minimum, spec.maximum))
+                for _ in range(args.episodes)]
+        print(f"{name:<11} {np.mean(ours):>12.2f} ± {np.std(ours):<5.2f} {np.mean(rand):>12.2f} "
+              f"{time.perf_counter() - start:>6.1f}")
+
+
+if __name__ == "__main__":
+    main()

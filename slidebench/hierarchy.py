@@ -1,0 +1,85 @@
+"""The target stage shared by every skill method: a DQN high-level policy over K skills.
+
+Paper ("Background"): pi_h(z|s) picks a skill index at every step, trained with Q-learning on the
+target task's reward, while the skill policies pi_l(a|s,z) are finetuned on the same reward.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from slidebench.dqn import DQNConfig, DQNLearner
+from slidebench.methods.protocol import EnvInfo, Transition
+from slidebench.replay import ReplayBuffer
+from slidebench.sac import SACLearner
+
+
+@dataclass
+class StageConfig:
+    """Replay and update schedule shared by pre-training and the target stage."""
+
+    replay_capacity: int = 1_000_000
+    """Transitions kept per replay buffer; our choice: the paper's 500k/800k runs fit entirely."""
+    warmup: int = 1_000
+    """Steps before the first gradient update (actions are still taken by the policy); our choice,
+    SAC's usual random-exploration start scaled to 20-step episodes."""
+    updates_per_step: int = 1
+    """Gradient updates per environment step (Algorithm 1: one update per step)."""
+    finetune_skills: bool = True
+    """Finetune the skill policies on the target reward (paper, "Background"); off: frozen skills."""
+
+
+class SkillHierarchy:
+    """pi_h (double DQN over skill indices) on top of a skill-conditioned SAC policy."""
+
+    def __init__(self, info: EnvInfo, skills: SACLearner, n_skills: int, dqn: DQNConfig,
+                 stage: StageConfig, seed: int) -> None:
+        self.skills, self.n_skills, self.stage = skills, n_skills, stage
+        self.batch_size = dqn.batch_size
+        self.high = DQNLearner(info.layout, n_skills, dqn, seed)
+        obs_dim = info.layout.flat_dim
+        self.high_replay = ReplayBuffer(stage.replay_capacity, obs_dim, 0, {"skill": 1})
+        self.skill_replay = ReplayBuffer(stage.replay_capacity, obs_dim, info.act_dim,
+                                         {"skill": 1})
+        self.rng = np.random.default_rng(np.random.SeedSequence(seed).generate_state(1)[0])
+        self.steps = 0
+        self.choice = 0
+
+    def act(self, obs: np.ndarray, explore: bool) -> np.ndarray:
+        self.choice = int(self.high.act(obs, self.high.epsilon(self.steps) if explore else 0.0,
+                                        self.rng))
+        return self.skills.act(obs, self.choice, deterministic=not explore)
+
+    def observe(self, t: Transition) -> dict[str, float]:
+        self.steps += 1
+        self.high_replay.add(t.obs, np.zeros(0, np.float32), t.reward, t.next_obs, t.terminated,
+                             skill=self.choice)
+        if self.stage.finetune_skills:
+            self.skill_replay.add(t.obs, t.action, t.reward, t.next_obs, t.terminated,
+                                  skill=self.choice)
+        metrics: dict[str, float] = {}
+        if self.steps < self.stage.warmup:
+            return metrics
+        for _ in range(self.stage.updates_per_step):
+            metrics.update({f"dqn/{k}": v for k, v in self.high.update(
+                self.high_replay.sample(self.batch_size, self.rng)).items()})
+            if self.stage.finetune_skills:
+                metrics.update({f"skill/{k}": v for k, v in self.skills.update(
+                    self.skill_replay.sample(self.skills.cfg.batch_size, self.rng)).items()})
+        return metrics
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"high": self.high.state_dict(), "high_replay": self.high_replay.state_dict(),
+                "skill_replay": self.skill_replay.state_dict(), "steps": self.steps,
+                "choice": self.choice, "rng": self.rng.bit_generator.state}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        self.high.load_state_dict(state["high"])
+        self.high_replay.load_state_dict(state["high_replay"])
+        self.skill_replay.load_state_dict(state["skill_replay"])
+        self.steps, self.choice = state["steps"], state["choice"]
+        self.rng.bit_generator.state = state["rng"]

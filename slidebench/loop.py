@@ -1,0 +1,169 @@
+"""The one environment <-> method loop: pre-training, target stage, evaluation, checkpoints.
+
+Iterations are environment steps (the paper's "500K iterations" of pre-training and "800k
+iterations" in the target task). Evaluation runs `eval_episodes` episodes with `explore=False` on a
+separately seeded copy of the target environment every `eval_every` target iterations. Checkpoints
+are taken at episode boundaries and hold every RNG state, so a resumed run repeats the
+uninterrupted one exactly.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from slidebench.envs.registry import family_of, make_env
+from slidebench.envs.tabletop import EPISODE_STEPS, TabletopEnvironment
+from slidebench.methods.protocol import EnvInfo, Episode, Method, ParamsChoice, Phase, Transition
+from slidebench.nets import ObsLayout
+
+
+@dataclass(frozen=True)
+class Budget:
+    """How long each stage runs and how often it is evaluated and checkpointed (iterations)."""
+
+    pretrain_iters: int
+    target_iters: int
+    eval_every: int
+    eval_episodes: int
+    checkpoint_every: int
+
+
+def env_info(env: TabletopEnvironment) -> EnvInfo:
+    """The static facts a method is built from (shapes, action bounds, the task space)."""
+    timestep = env.reset()
+    spec = env.action_spec()
+    return EnvInfo(family=env.task.family, layout=ObsLayout.from_observation(timestep.observation),
+                   act_dim=int(spec.shape[0]), action_low=np.asarray(spec.minimum),
+                   action_high=np.asarray(spec.maximum), space=env.task.space,
+                   horizon=EPISODE_STEPS)
+
+
+class _ParamsSlot:
+    """The `params` callable of the pre-training env: it forwards to the method's latest choice."""
+
+    def __init__(self) -> None:
+        self.choice: ParamsChoice = None
+
+    def __call__(self, rng: np.random.Generator) -> Mapping[str, Any]:
+        if self.choice is None:
+            return self.space_sample(rng)
+        if callable(self.choice):
+            return self.choice(rng)
+        return self.choice
+
+    space_sample: Callable[[np.random.Generator], Mapping[str, Any]]
+
+
+def run_episode(env: TabletopEnvironment, method: Method, layout: ObsLayout, phase: Phase,
+                explore: bool, learn: bool) -> tuple[Episode, dict[str, float]]:
+    """One episode; with `learn`, every transition and the episode go to the method."""
+    timestep = env.reset()
+    obs = [layout.flatten(timestep.observation)]
+    actions, rewards, metrics = [], [], {}
+    while not timestep.last():
+        action = method.act(obs[-1], phase, explore)
+        timestep = env.step(action)
+        obs.append(layout.flatten(timestep.observation))
+        actions.append(np.asarray(action, np.float32))
+        rewards.append(float(timestep.reward))
+        if learn:
+            metrics = method.observe(Transition(obs[-2], actions[-1], rewards[-1], obs[-1],
+                                                terminated=timestep.discount == 0.0), phase) \
+                or metrics
+    episode = Episode(np.stack(obs), np.stack(actions), np.asarray(rewards, np.float32),
+                      dict(env.task.params), terminated=bool(timestep.discount == 0.0))
+    if learn:
+        metrics = {**metrics, **method.end_episode(episode, phase)}
+    return episode, metrics
+
+
+@dataclass
+class LoopState:
+    """Counters of a run; with the RNG states, all the loop itself needs to resume."""
+
+    phase: Phase = "pretrain"
+    iteration: int = 0           # within the current phase
+    episodes: int = 0
+    next_eval: int = 0
+
+
+class Loop:
+    """Drives one run of a method on one target task (pre-training on its family first)."""
+
+    def __init__(self, method_factory: Callable[[EnvInfo], Method], task: str, seed: int,
+                 budget: Budget,
+                 on_eval: Callable[[int, list[float]], None],
+                 on_metrics: Callable[[Phase, int, dict[str, float]], None],
+                 on_checkpoint: Callable[[], None]) -> None:
+        self.task, self.budget = task, budget
+        family = family_of(task)
+        seeds = np.random.SeedSequence(seed).generate_state(4)
+        self._slot = _ParamsSlot()
+        self.pretrain_env = make_env(family, seed=int(seeds[0]), params=self._slot)
+        self._slot.space_sample = self.pretrain_env.task.space.sample
+        self.target_env = make_env(task, seed=int(seeds[1]))
+        self.eval_env = make_env(task, seed=int(seeds[2]))
+        self.rng = np.random.default_rng(int(seeds[3]))
+        info = env_info(self.target_env)
+        self.layout = info.layout
+        self.method = method = method_factory(info)
+        self.state = LoopState(phase="pretrain" if method.pretrains and budget.pretrain_iters
+                               else "target")
+        self._on_eval, self._on_metrics, self._on_checkpoint = on_eval, on_metrics, on_checkpoint
+        self._since_checkpoint = 0
+
+    def evaluate(self) -> list[float]:
+        """Returns of `eval_episodes` greedy episodes on the target task."""
+        return [float(run_episode(self.eval_env, self.method, self.layout, "target",
+                                  explore=False, learn=False)[0].rewards.sum())
+                for _ in range(self.budget.eval_episodes)]
+
+    def run(self, progress: Callable[[int, dict[str, float]], None] | None = None) -> None:
+        """Run (or continue) until both stages are done."""
+        b, s = self.budget, self.state
+        while True:
+            if s.phase == "pretrain" and s.iteration >= b.pretrain_iters:
+                s.phase, s.iteration, s.next_eval = "target", 0, 0
+                self._on_checkpoint()
+            if s.phase == "target" and s.next_eval <= s.iteration and s.next_eval <= b.target_iters:
+                self._on_eval(s.next_eval, self.evaluate())
+                s.next_eval += b.eval_every
+            if s.phase == "target" and s.iteration >= b.target_iters:
+                return
+            env = self.pretrain_env if s.phase == "pretrain" else self.target_env
+            choice = self.method.begin_episode(s.phase, self.rng)
+            if s.phase == "pretrain":
+                self._slot.choice = choice
+            episode, metrics = run_episode(env, self.method, self.layout, s.phase,
+                                           explore=True, learn=True)
+            steps = len(episode.actions)
+            s.iteration += steps
+            s.episodes += 1
+            self._since_checkpoint += steps
+            metrics = {"return": float(episode.rewards.sum()), **metrics}
+            self._on_metrics(s.phase, s.iteration, metrics)
+            if progress is not None:
+                progress(steps, metrics)
+            if self._since_checkpoint >= b.checkpoint_every:
+                self._since_checkpoint = 0
+                self._on_checkpoint()
+
+    def rng_state(self) -> dict[str, Any]:
+        """Every random stream the loop owns (the envs' task streams and its own)."""
+        return {"loop": self.rng.bit_generator.state,
+                "envs": [e.task.rng.bit_generator.state
+                         for e in (self.pretrain_env, self.target_env, self.eval_env)],
+                "state": vars(self.state).copy(), "since_checkpoint": self._since_checkpoint}
+
+    def load_rng_state(self, state: Mapping[str, Any]) -> None:
+        self.rng.bit_generator.state = state["loop"]
+        for env, env_state in zip((self.pretrain_env, self.target_env, self.eval_env),
+                                  state["envs"], strict=True):
+            env.task.rng.bit_generator.state = env_state
+        self.state = LoopState(**state["state"])
+        self._since_checkpoint = state["since_checkpoint"]
+

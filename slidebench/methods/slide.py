@@ -1,0 +1,154 @@
+"""SLIDE (Fang et al., RSS 2021): skills trained in tasks generated per skill, then composed.
+
+Pre-training (Algorithm 1): each episode draws z ~ p(z) (uniform over K), w ~ g(w|z), runs the
+skill policy pi_l(a|s,z) in M(w) with SAC updates at every step on the task's own reward; after
+the episode the task discriminator q(z|tau) takes a cross-entropy step and the generator a step on
+J = E[log q(z|tau)] + alpha H(w|z) + E[sum_t gamma^t r_t] (score function for the first and last
+terms, analytic entropy), and alpha a step towards H(w|z) = H_bar. The target stage is the shared
+hierarchy (DQN over skills, skills finetuned).
+
+`generator: uniform` replaces g by uniform sampling over W: the paper's Uniform baseline.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+import torch
+
+from slidebench.config import build
+from slidebench.discriminator import DiscriminatorConfig, DiscriminatorLearner
+from slidebench.dqn import DQNConfig
+from slidebench.generator import GeneratorConfig, GeneratorLearner
+from slidebench.hierarchy import SkillHierarchy, StageConfig
+from slidebench.methods import register
+from slidebench.methods.protocol import EnvInfo, Episode, ParamsChoice, Phase, Transition
+from slidebench.replay import ReplayBuffer
+from slidebench.sac import SACConfig, SACLearner
+from slidebench.trajectories import TrajectoryBuffer, discounted_return
+
+
+@dataclass
+class SlideConfig:
+    """SLIDE's own settings; the learners' settings are their own config sections."""
+
+    n_skills: int = 64
+    """K, the number of skills (paper, "Implementation Details": 64 skills)."""
+    generator: Literal["learned", "uniform"] = "learned"
+    """"learned": SLIDE's g(w|z); "uniform": w ~ Uniform(W) for every skill (the Uniform baseline)."""
+    gamma: float = 0.99
+    """Discount of the feasibility term sum_t gamma^t r_t; our choice, SAC's discount."""
+    episode_buffer: int = 1024
+    """Recent episodes kept for discriminator and generator minibatches; our choice (8 batches)."""
+
+
+@register("slide")
+class Slide:
+    """SLIDE as a method adapter (see the module docstring)."""
+
+    pretrains = True
+
+    def __init__(self, info: EnvInfo, cfg: Mapping[str, Any], seed: int, device: str = "cpu"
+                 ) -> None:
+        cfg = dict(cfg)
+        cfg.pop("name", None)
+        sections = {k: cfg.pop(k, None) for k in ("sac", "dqn", "generator_learner",
+                                                     "discriminator", "stage")}
+        self.cfg = build(SlideConfig, cfg, "method")
+        sac = build(SACConfig, {**(sections["sac"] or {}), "device": device}, "method.sac")
+        dqn = build(DQNConfig, {**(sections["dqn"] or {}), "device": device}, "method.dqn")
+        gen = build(GeneratorConfig, {**(sections["generator_learner"] or {}), "device": device},
+                    "method.generator_learner")
+        disc = build(DiscriminatorConfig, {**(sections["discriminator"] or {}), "device": device},
+                     "method.discriminator")
+        self.stage = build(StageConfig, sections["stage"], "method.stage")
+        k = self.cfg.n_skills
+        if k < 1:
+            raise ValueError(f"method.n_skills: got {k}, expected a positive integer")
+        seeds = [int(s) for s in np.random.SeedSequence(seed).generate_state(5)]
+        self.info = info
+        self.skills = SACLearner(info.layout, info.act_dim, k, sac, seeds[0])
+        self.generator = GeneratorLearner(info.space, k, gen, seeds[1])
+        self.discriminator = DiscriminatorLearner(info.layout, info.act_dim, k, disc, seeds[2])
+        self.replay = ReplayBuffer(self.stage.replay_capacity, info.layout.flat_dim, info.act_dim,
+                                   {"skill": 1})
+        self.episodes = TrajectoryBuffer(self.cfg.episode_buffer, info.layout.flat_dim,
+                                         info.act_dim, info.horizon)
+        self.hierarchy = SkillHierarchy(info, self.skills, k, dqn, self.stage, seeds[3])
+        self.rng = np.random.default_rng(seeds[4])
+        self.batch = gen.batch_size
+        self.z = 0
+        self.steps = 0
+
+    # ----- protocol ---------------------------------------------------------------------------
+    def begin_episode(self, phase: Phase, rng: np.random.Generator) -> ParamsChoice:
+        if phase == "target":
+            return None
+        self.z = int(rng.integers(self.cfg.n_skills))
+        if self.cfg.generator == "uniform":
+            return None
+        return self.generator.generator.as_params_callable(self.z)
+
+    def act(self, obs: np.ndarray, phase: Phase, explore: bool) -> np.ndarray:
+        if phase == "target":
+            return self.hierarchy.act(obs, explore)
+        return self.skills.act(obs, self.z, deterministic=not explore)
+
+    def observe(self, transition: Transition, phase: Phase) -> dict[str, float]:
+        if phase == "target":
+            return self.hierarchy.observe(transition)
+        t = transition
+        self.replay.add(t.obs, t.action, t.reward, t.next_obs, t.terminated, skill=self.z)
+        self.steps += 1
+        if self.steps < self.stage.warmup:
+            return {}
+        metrics: dict[str, float] = {}
+        for _ in range(self.stage.updates_per_step):
+            metrics = self.skills.update(self.replay.sample(self.skills.cfg.batch_size, self.rng))
+        return {f"skill/{k}": v for k, v in metrics.items()}
+
+    def end_episode(self, episode: Episode, phase: Phase) -> dict[str, float]:
+        if phase == "target":
+            return {}
+        z = torch.tensor([self.z])
+        with torch.no_grad():
+            behaviour = float(self.generator.generator.log_prob(z, [episode.params])[0])
+        self.episodes.add(episode.obs, episode.actions, episode.rewards, self.z, episode.params,
+                          behaviour, discounted_return(episode.rewards, self.cfg.gamma))
+        batch = self.episodes.sample(min(self.batch, len(self.episodes)), self.rng)
+        metrics = {f"discriminator/{k}": v for k, v in
+                   self.discriminator.update(batch.trajectories, batch.z).items()}
+        if self.cfg.generator == "learned":
+            log_q = self.discriminator.log_prob(batch.trajectories, batch.z)
+            metrics.update({f"generator/{k}": v for k, v in self.generator.update(
+                batch.z, batch.params, log_q, batch.discounted_return,
+                batch.generator_log_prob).items()})
+        return metrics
+
+    # ----- checkpoints ------------------------------------------------------------------------
+    def skills_state_dict(self) -> dict[str, Any]:
+        return {"skills": self.skills.state_dict(), "generator": self.generator.state_dict(),
+                "discriminator": self.discriminator.state_dict()}
+
+    def load_skills(self, state: Mapping[str, Any]) -> None:
+        self.skills.load_state_dict(state["skills"])
+        self.generator.load_state_dict(state["generator"])
+        self.discriminator.load_state_dict(state["discriminator"])
+
+    def state_dict(self) -> dict[str, Any]:
+        return {**self.skills_state_dict(), "replay": self.replay.state_dict(),
+                "episodes": self.episodes.state_dict(), "hierarchy": self.hierarchy.state_dict(),
+                "rng": self.rng.bit_generator.state, "z": self.z, "steps": self.steps}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        self.load_skills(state)
+        self.replay.load_state_dict(state["replay"])
+        self.episodes.load_state_dict(state["episodes"])
+        self.hierarchy.load_state_dict(state["hierarchy"])
+        self.rng.bit_generator.state = state["rng"]
+        self.z, self.steps = state["z"], state["steps"]
+
+

@@ -1,0 +1,195 @@
+"""One run from the command line: `python -m slidebench.run method=slide task=PushEnv-A seed=0`.
+
+The run directory holds everything the run wrote and nothing is written outside it:
+  config.yaml     the resolved config
+  eval.csv        iteration, average_return, std_return, episodes (target-stage evaluations)
+  metrics.jsonl   training metrics, one JSON object per training episode
+  skills.pt       the pre-training artifact (reusable with `pretrained=PATH`)
+  checkpoint.pt   networks, optimisers, replay, RNG states and loop counters (resume exactly)
+  status.json     written last: {"state": "complete", ...}
+A complete run is not repeated; a partial one resumes from its checkpoint.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import hydra
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from slidebench import methods
+from slidebench.config import build
+from slidebench.envs.registry import env_names, family_of
+from slidebench.envs.spec import targets
+from slidebench.loop import Budget, Loop
+from slidebench.methods.protocol import EnvInfo, Method
+
+EVAL_COLUMNS = ("iteration", "average_return", "std_return", "episodes")
+TOP_LEVEL = {"method", "budget", "task", "seed", "device", "threads", "run_dir", "results_dir",
+             "pretrained", "progress"}
+
+
+def atomic_write(path: Path, data: bytes) -> None:
+    """Write a file so that a crash leaves either the old or the new content, never half."""
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def validate(cfg: Mapping[str, Any]) -> tuple[Budget, Path]:
+    """Check every top-level value before any compute; returns the budget and run directory."""
+    unknown = sorted(set(cfg) - TOP_LEVEL)
+    if unknown:
+        raise ValueError(f"unknown config key(s) {', '.join(unknown)}; allowed: "
+                         f"{', '.join(sorted(TOP_LEVEL))}")
+    if cfg["task"] not in targets():
+        raise ValueError(f"task: got {cfg['task']!r}, expected a target task: "
+                         f"{', '.join(targets())} (families {', '.join(n for n in env_names() if n not in targets())} "
+                         "are pre-training spaces, not targets)")
+    if cfg["device"] not in ("cpu", "cuda"):
+        raise ValueError(f"device: got {cfg['device']!r}, expected 'cpu' or 'cuda'")
+    if cfg["device"] == "cuda" and not torch.cuda.is_available():
+        raise ValueError("device: 'cuda' requested but torch.cuda.is_available() is False")
+    for key in ("seed", "threads"):
+        if isinstance(cfg[key], bool) or not isinstance(cfg[key], int) or cfg[key] < 0:
+            raise ValueError(f"{key}: got {cfg[key]!r}, expected a non-negative integer")
+    budget = build(Budget, cfg["budget"], "budget")
+    for field, value in vars(budget).items():
+        if value < (1 if field != "pretrain_iters" else 0):
+            raise ValueError(f"budget.{field}: got {value}, expected a positive integer")
+    methods.get(cfg["method"]["name"])
+    if cfg["pretrained"] is not None and not Path(cfg["pretrained"]).is_file():
+        raise ValueError(f"pretrained: no file at {cfg['pretrained']!r}")
+    run_dir = Path(cfg["run_dir"] or Path(cfg["results_dir"]) / "runs" / cfg["method"]["name"]
+                   / cfg["task"] / f"seed{cfg['seed']}")
+    return budget, run_dir
+
+
+def _method_factory(cfg: Mapping[str, Any]):  # type: ignore[no-untyped-def]
+    constructor = methods.get(cfg["method"]["name"])
+
+    def make(info: EnvInfo) -> Method:
+        return constructor(info, cfg["method"], cfg["seed"], cfg["device"])
+
+    return make
+
+
+class RunDir:
+    """The files of one run directory (see the module docstring)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        path.mkdir(parents=True, exist_ok=True)
+        self.eval_csv = path / "eval.csv"
+        self.metrics = path / "metrics.jsonl"
+        self.checkpoint = path / "checkpoint.pt"
+        self.skills = path / "skills.pt"
+        self.status = path / "status.json"
+
+    def is_complete(self) -> bool:
+        return self.status.is_file() and json.loads(self.status.read_text()).get("state") == "complete"
+
+    def rows(self, path: Path) -> int:
+        return sum(1 for _ in open(path)) if path.is_file() else 0
+
+    def truncate(self, path: Path, rows: int) -> None:
+        """Keep the first `rows` lines: what was written up to the checkpoint being resumed."""
+        if path.is_file():
+            lines = path.read_text().splitlines(keepends=True)[:rows]
+            atomic_write(path, "".join(lines).encode())
+
+    def append(self, path: Path, line: str) -> None:
+        with open(path, "a") as f:
+            f.write(line)
+            f.flush()
+            os.fsync(f.fileno())
+
+    def write_status(self, state: str, **info: Any) -> None:
+        atomic_write(self.status, json.dumps({"state": state, **info}, indent=1).encode())
+
+
+def run(cfg: Mapping[str, Any]) -> Path:
+    """Run (or resume, or skip if complete) one run; returns its directory."""
+    budget, path = validate(cfg)
+    rundir = RunDir(path)
+    if rundir.is_complete():
+        print(f"{path}: already complete")
+        return path
+    atomic_write(path / "config.yaml", OmegaConf.to_yaml(OmegaConf.create(dict(cfg))).encode())
+    torch.set_num_threads(cfg["threads"])
+    torch.manual_seed(cfg["seed"])
+    started = time.time()
+    bar = tqdm(total=budget.pretrain_iters + budget.target_iters, disable=not cfg["progress"],
+               desc=f"{cfg['method']['name']} {cfg['task']} seed{cfg['seed']}", unit="it")
+    last_eval: dict[str, float] = {}
+
+    def on_eval(iteration: int, returns: list[float]) -> None:
+        row = (iteration, float(np.mean(returns)), float(np.std(returns)), len(returns))
+        rundir.append(rundir.eval_csv, ",".join(map(str, row)) + "\n")
+        last_eval["eval"] = row[1]
+        bar.set_postfix(eval_return=f"{row[1]:.2f}")
+
+    def on_metrics(phase: str, iteration: int, metrics: dict[str, float]) -> None:
+        rundir.append(rundir.metrics, json.dumps({"phase": phase, "iteration": iteration,
+                                                  **metrics}) + "\n")
+
+    def on_checkpoint() -> None:
+        if loop.state.phase == "target" and not rundir.skills.is_file() and loop.method.pretrains:
+            torch.save(loop.method.skills_state_dict(), rundir.skills)
+        state = {"method": loop.method.state_dict(), "loop": loop.rng_state(),
+                 "torch_rng": torch.get_rng_state(),
+                 "rows": {"eval": rundir.rows(rundir.eval_csv),
+                          "metrics": rundir.rows(rundir.metrics)}}
+        tmp = rundir.checkpoint.with_name("checkpoint.pt.tmp")
+        torch.save(state, tmp)
+        os.replace(tmp, rundir.checkpoint)
+
+    loop = Loop(_method_factory(cfg), cfg["task"], cfg["seed"], budget, on_eval, on_metrics,
+                on_checkpoint)
+    if rundir.checkpoint.is_file():
+        state = torch.load(rundir.checkpoint, weights_only=False)
+        loop.method.load_state_dict(state["method"])
+        loop.load_rng_state(state["loop"])
+        torch.set_rng_state(state["torch_rng"])
+        rundir.truncate(rundir.eval_csv, state["rows"]["eval"])
+        rundir.truncate(rundir.metrics, state["rows"]["metrics"])
+        done = loop.state.iteration + (budget.pretrain_iters if loop.state.phase == "target" else 0)
+        bar.update(done)
+    else:   # a fresh start: drop whatever a crash before the first checkpoint left
+        atomic_write(rundir.eval_csv, (",".join(EVAL_COLUMNS) + "\n").encode())
+        atomic_write(rundir.metrics, b"")
+        if cfg["pretrained"] is not None:
+            loop.method.load_skills(torch.load(cfg["pretrained"], weights_only=False))
+            loop.state.phase = "target"
+            bar.update(budget.pretrain_iters)
+    rundir.write_status("running", family=family_of(cfg["task"]))
+    loop.run(progress=lambda steps, _m: bar.update(steps))
+    bar.close()
+    on_checkpoint()
+    rundir.write_status("complete", seconds=round(time.time() - started, 1),
+                        final_return=last_eval.get("eval"))
+    return path
+
+
+@hydra.main(config_path="conf", config_name="run", version_base=None)
+def main(cfg: DictConfig) -> None:
+    try:
+        run(OmegaConf.to_container(cfg, resolve=True))  # type: ignore[arg-type]
+    except ValueError as err:
+        raise SystemExit(f"error: {err}") from None
+
+
+if __name__ == "__main__":
+    main()
