@@ -51,7 +51,7 @@ class Category:
 # shapes and physical properties): a light upright cylinder, a cube, a flat heavy disc. A can's
 # friction stays below radius / half-height so that a pushed can slides instead of tipping over.
 CATEGORY_SPECS = {
-    "can": Category("can", mujoco.mjtGeom.mjGEOM_CYLINDER, 1.0, 1.2, 500.0, 0.5),
+    "can": Category("can", mujoco.mjtGeom.mjGEOM_CYLINDER, 1.0, 1.0, 500.0, 0.5),
     "box": Category("box", mujoco.mjtGeom.mjGEOM_BOX, 1.0, 1.0, 400.0, 0.9),
     "dish": Category("dish", mujoco.mjtGeom.mjGEOM_CYLINDER, 1.3, 0.5, 900.0, 0.5),
 }
@@ -82,7 +82,7 @@ class ObjectSlot(composer.Entity):
         spec = CATEGORY_SPECS["box"]
         self._geom = self._body.add(
             "geom", name="geom", type="box", size=spec.half_extents(0.03), density=spec.density,
-            friction=(spec.friction, 0.005, 0.0001), condim=4, rgba=(0.5, 0.5, 0.5, 1.0),
+            friction=(spec.friction, 0.005, 0.002), condim=6, rgba=(0.5, 0.5, 0.5, 1.0),
             solref=(0.01, 1))
 
     @property

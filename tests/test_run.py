@@ -1,0 +1,148 @@
+"""End-to-end runs through the hydra config: run directory contract, determinism, resume, errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pytest
+from hydra.errors import ConfigCompositionException
+
+from slidebench import methods
+from slidebench.loop import Budget, Loop
+from slidebench.methods.protocol import EnvInfo, Episode, Phase, Transition
+from slidebench.run import run
+
+TINY = ["budget.pretrain_iters=60", "budget.target_iters=60", "budget.eval_every=20",
+        "budget.eval_episodes=1", "budget.checkpoint_every=20", "method.stage.warmup=20",
+        "method.n_skills=4", "method.episode_buffer=16", "method.generator_learner.batch_size=8",
+        "method.sac.batch_size=16", "method.dqn.batch_size=16"]
+
+
+@pytest.mark.parametrize("task", ["PushEnv-A", "TidyEnv-B"])
+def test_slide_run_writes_the_run_directory(tmp_path: Path, run_config, task: str) -> None:
+    path = run(run_config(f"task={task}", f"run_dir={tmp_path / 'run'}", *TINY))
+    evals = pd.read_csv(path / "eval.csv")
+    assert list(evals.columns[:2]) == ["iteration", "average_return"]
+    assert list(evals.iteration) == [0, 20, 40, 60]
+    assert np.isfinite(evals.average_return).all()
+    status = json.loads((path / "status.json").read_text())
+    assert status["state"] == "complete"
+    for name in ("config.yaml", "checkpoint.pt", "skills.pt", "metrics.jsonl"):
+        assert (path / name).is_file(), name
+    phases = {json.loads(line)["phase"] for line in (path / "metrics.jsonl").open()}
+    assert phases == {"pretrain", "target"}
+
+
+def test_same_seed_same_curve_and_resume_matches(tmp_path: Path, run_config) -> None:
+    first = run(run_config(f"run_dir={tmp_path / 'a'}", *TINY))
+    second = run(run_config(f"run_dir={tmp_path / 'b'}", *TINY))
+    assert (first / "eval.csv").read_text() == (second / "eval.csv").read_text()
+    # Interrupt a third run after its first checkpoints, then resume it to completion.
+    cfg = run_config(f"run_dir={tmp_path / 'c'}", *TINY)
+    cfg["budget"]["target_iters"] = 20
+    run(cfg)
+    (tmp_path / "c" / "status.json").unlink()
+    run(run_config(f"run_dir={tmp_path / 'c'}", *TINY))
+    assert (first / "eval.csv").read_text() != ""
+    resumed = pd.read_csv(tmp_path / "c" / "eval.csv")
+    assert pd.read_csv(first / "eval.csv").equals(resumed)
+
+
+def test_pretrained_skills_are_reused(tmp_path: Path, run_config) -> None:
+    source = run(run_config(f"run_dir={tmp_path / 'src'}", *TINY))
+    reuse = run(run_config(f"run_dir={tmp_path / 'reuse'}", f"pretrained={source / 'skills.pt'}",
+                           *TINY))
+    phases = {json.loads(line)["phase"] for line in (reuse / "metrics.jsonl").open()}
+    assert phases == {"target"}
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["task=PushEnv-Z"], "task"),
+    (["task=PushEnv"], "target task"),
+    (["device=tpu"], "device"),
+    (["seed=-1"], "seed"),
+    (["budget.target_iters=0"], "budget.target_iters"),
+    (["method.n_skills=0"], "method.n_skills"),
+    (["method.generator=gan"], "method.generator"),
+    (["+method.sac.not_a_field=1"], "not_a_field"),
+    (["method.sac.lr=fast"], "method.sac.lr"),
+    (["pretrained=/nonexistent/skills.pt"], "pretrained"),
+])
+def test_bad_values_fail_before_compute(tmp_path: Path, run_config, overrides, message) -> None:
+    with pytest.raises(ValueError, match=message):
+        run(run_config(f"run_dir={tmp_path / 'bad'}", *overrides))
+    assert not (tmp_path / "bad" / "eval.csv").exists()
+
+
+@pytest.mark.parametrize("overrides", [["method=nope"], ["not_a_key=1"], ["scale=huge"]])
+def test_bad_keys_fail_in_composition(run_config, overrides) -> None:
+    with pytest.raises(ConfigCompositionException):
+        run_config(*overrides)
+
+
+def test_cli_writes_nothing_outside_the_run_dir(tmp_path: Path) -> None:
+    work = tmp_path / "cwd"
+    work.mkdir()
+    result = subprocess.run(
+        [sys.executable, "-m", "slidebench.run", f"run_dir={tmp_path / 'run'}", "progress=false",
+         *TINY], cwd=work, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert list(work.iterdir()) == []
+    assert (tmp_path / "run" / "status.json").is_file()
+    bad = subprocess.run([sys.executable, "-m", "slidebench.run", "task=Nope",
+                          f"run_dir={tmp_path / 'bad'}"], cwd=work, capture_output=True, text=True)
+    assert bad.returncode != 0 and "task" in bad.stderr
+
+
+class ExampleRandom:
+    """The README's example adapter: uniform random actions, no pre-training, no learning."""
+
+    pretrains = False
+
+    def __init__(self, info: EnvInfo, cfg: Mapping[str, Any], seed: int, device: str = "cpu"):
+        self.info, self.rng = info, np.random.default_rng(seed)
+
+    def begin_episode(self, phase: Phase, rng: np.random.Generator) -> None:
+        return None
+
+    def act(self, obs: np.ndarray, phase: Phase, explore: bool) -> np.ndarray:
+        return self.rng.uniform(self.info.action_low, self.info.action_high)
+
+    def observe(self, transition: Transition, phase: Phase) -> dict[str, float]:
+        return {}
+
+    def end_episode(self, episode: Episode, phase: Phase) -> dict[str, float]:
+        return {"steps": float(len(episode.actions))}
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"rng": self.rng.bit_generator.state}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        self.rng.bit_generator.state = state["rng"]
+
+    def skills_state_dict(self) -> dict[str, Any]:
+        return {}
+
+    def load_skills(self, state: Mapping[str, Any]) -> None:
+        pass
+
+
+def test_example_adapter_registers_and_runs() -> None:
+    methods.register("example-random")(ExampleRandom)
+    assert "example-random" in methods.methods()
+    evals: list[tuple[int, list[float]]] = []
+    loop = Loop(lambda info: methods.get("example-random")(info, {}, 0), "PushEnv-B", 0,
+                Budget(pretrain_iters=0, target_iters=40, eval_every=20, eval_episodes=2,
+                       checkpoint_every=20),
+                on_eval=lambda it, r: evals.append((it, r)), on_metrics=lambda *a: None,
+                on_checkpoint=lambda: None)
+    loop.run()
+    assert [it for it, _ in evals] == [0, 20, 40]
+    assert all(len(r) == 2 and np.isfinite(r).all() for _, r in evals)
