@@ -11,6 +11,7 @@ generator's objective.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -126,7 +127,8 @@ class DiscriminatorLearner:
         return {"loss": loss.item(), "accuracy": accuracy.item()}
 
     def state_dict(self) -> dict[str, Any]:
-        return {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict()}
+        """A snapshot (deep copy) of the weights and the optimiser state."""
+        return copy.deepcopy({"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict()})
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         self.net.load_state_dict(state["net"])

@@ -27,6 +27,7 @@ paper's H_bar = 3 is reachable in both.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -44,8 +45,8 @@ _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 _LOG_SQRT_2PI_E = 0.5 * math.log(2.0 * math.pi * math.e)
 
 # Bounds of the truncated Gaussian's std in normalised units; our choice. The floor keeps the
-# density finite (entropy >= about -6.2 nats per parameter, a width of ~0.1% of the range); the ceiling is
-# wide enough to be uniform to within 5e-5 nats while keeping the std trainable through its sigmoid.
+# density finite (entropy >= about -6.2 nats per parameter, a width of ~0.1% of the range); the
+# ceiling is uniform to within 5e-5 nats while the std stays trainable through its sigmoid.
 _MIN_STD = 1e-3
 _MAX_STD = 4.0
 # The std every skill starts from (our choice): near uniform (-7e-4 nats per parameter) so the
@@ -108,9 +109,92 @@ def max_entropy(space: TaskSpace) -> float:
     return sum(math.log(len(p.choices)) for p in space.parameters if p.kind == "categorical")
 
 
-def _head_sizes(space: TaskSpace) -> list[int]:
-    """Network outputs per parameter: one logit per choice, or (mean, std) pre-activations."""
-    return [len(p.choices) if p.kind == "categorical" else 2 for p in space.parameters]
+# Logit of a choice a categorical parameter does not have, in the padded [.., max_choices] layout.
+_ABSENT_LOGIT = -1e9
+
+
+class _SpaceLayout:
+    """Where each task parameter sits in the generator's grouped tensors (built once per space)."""
+
+    def __init__(self, space: TaskSpace) -> None:
+        self.space = space
+        self.names = space.names
+        self.categorical = [p for p in space.parameters if p.kind == "categorical"]
+        self.continuous = [p for p in space.parameters if p.kind == "continuous"]
+        self.n_choices = torch.tensor([len(p.choices) for p in self.categorical], dtype=torch.long)
+        self.max_choices = max([len(p.choices) for p in self.categorical], default=1)
+        self.choice_index = [{c: i for i, c in enumerate(p.choices)} for p in self.categorical]
+        self.logit_slots = torch.tensor([i * self.max_choices + k
+                                         for i, p in enumerate(self.categorical)
+                                         for k in range(len(p.choices))], dtype=torch.long)
+        self.low = np.array([p.low for p in self.continuous])
+        self.high = np.array([p.high for p in self.continuous])
+        self.n_logits = len(self.logit_slots)
+        self.n_outputs = self.n_logits + 2 * len(self.continuous)
+
+
+class TaskDistribution:
+    """g(.|z) for a batch of B skills; parameters are independent given z.
+
+    The categorical parameters are held together as log-probabilities [B, n_categorical,
+    max_choices] (absent choices have probability 0), the continuous ones as one
+    TruncatedUnitNormal [B, n_continuous] of x = (w - low) / (high - low), so entropy, log-prob
+    and sampling cost a few tensor operations whatever the number of parameters.
+    """
+
+    def __init__(self, layout: _SpaceLayout, log_probs: torch.Tensor,
+                 continuous: TruncatedUnitNormal) -> None:
+        self.layout = layout
+        self.log_probs = log_probs
+        self.continuous = continuous
+
+    def entropy(self) -> torch.Tensor:
+        """H(w|z) [B] in normalised nats: the sum of the per-parameter entropies."""
+        p_log_p = self.log_probs.exp() * self.log_probs.clamp(min=_ABSENT_LOGIT)
+        return -p_log_p.sum((-1, -2)) + self.continuous.entropy().sum(-1)
+
+    def log_prob(self, params: Sequence[Mapping[str, Any]]) -> torch.Tensor:
+        """log g(w|z) [B] of one parameter dict per row."""
+        layout = self.layout
+        device = self.log_probs.device
+        index = torch.tensor([[lookup[w[p.name]] for p, lookup in
+                               zip(layout.categorical, layout.choice_index, strict=True)]
+                              for w in params], dtype=torch.long, device=device)
+        values = np.array([[float(w[p.name]) for p in layout.continuous] for w in params])
+        # rounding can put x a hair outside [0, 1]; the clamp keeps it in the support
+        x = torch.as_tensor((values.reshape(len(params), -1) - layout.low)
+                            / (layout.high - layout.low), dtype=torch.float32, device=device)
+        categorical = self.log_probs.gather(-1, index.reshape(len(params), -1, 1)).sum((-1, -2))
+        return categorical + self.continuous.log_prob(x.clamp(0.0, 1.0)).sum(-1)
+
+    def sample(self, rng: np.random.Generator) -> list[Params]:
+        """One w per row by the inverse CDF of uniforms from `rng`: python str / float values."""
+        layout = self.layout
+        batch, n_categorical, _ = self.log_probs.shape
+        u = torch.as_tensor(rng.random((batch, n_categorical + len(layout.continuous))))
+        with torch.no_grad():
+            cdf = self.log_probs.double().exp().cumsum(-1).cpu()
+            index = (cdf < u[:, :n_categorical, None]).sum(-1)
+            index = torch.minimum(index, layout.n_choices - 1).tolist()
+            x = self.continuous.icdf(u[:, n_categorical:].to(self.log_probs.device)).cpu().numpy()
+        values = np.clip(layout.low + (layout.high - layout.low) * x, layout.low, layout.high)
+        params = []
+        for row_index, row_values in zip(index, values.tolist(), strict=True):
+            w = {p.name: p.choices[k] for p, k in zip(layout.categorical, row_index, strict=True)}
+            w.update(zip((p.name for p in layout.continuous), row_values, strict=True))
+            params.append({name: w[name] for name in layout.names})
+        return params
+
+    def marginals(self) -> dict[str, Distribution]:
+        """The per-parameter distributions: Categorical, or TruncatedUnitNormal of x."""
+        layout = self.layout
+        out: dict[str, Distribution] = {}
+        for i, p in enumerate(layout.categorical):
+            out[p.name] = Categorical(logits=self.log_probs[:, i, :len(p.choices)])
+        for j, p in enumerate(layout.continuous):
+            out[p.name] = TruncatedUnitNormal(self.continuous.loc[:, j],
+                                              self.continuous.scale[:, j])
+        return {name: out[name] for name in layout.names}
 
 
 class TaskGenerator(nn.Module):
@@ -125,57 +209,52 @@ class TaskGenerator(nn.Module):
         super().__init__()
         self.space = space
         self.n_skills = n_skills
-        self.sizes = _head_sizes(space)
-        self.net = mlp(n_skills, hidden, sum(self.sizes))
+        self.layout = _SpaceLayout(space)
+        self.net = mlp(n_skills, hidden, self.layout.n_outputs)
         head = self.net[-1]
-        nn.init.zeros_(head.weight)
-        bias = torch.zeros(sum(self.sizes))
         fraction = math.log(_INIT_STD / _MIN_STD) / math.log(_MAX_STD / _MIN_STD)
-        offset = 0
-        for parameter, size in zip(space.parameters, self.sizes, strict=True):
-            if parameter.kind == "continuous":
-                bias[offset + 1] = math.log(fraction / (1.0 - fraction))  # std = _INIT_STD
-            offset += size
         with torch.no_grad():
-            head.bias.copy_(bias)
+            head.weight.zero_()
+            head.bias.zero_()
+            head.bias[self.layout.n_logits + len(self.layout.continuous):] = math.log(
+                fraction / (1.0 - fraction))                          # std = _INIT_STD
 
     @property
     def max_entropy(self) -> float:
         return max_entropy(self.space)
 
-    def _device(self) -> torch.device:
-        return self.net[0].weight.device
+    def task_distribution(self, z: torch.Tensor) -> TaskDistribution:
+        """g(.|z) for skills z [B], grouped for fast entropy, log-prob and sampling."""
+        layout = self.layout
+        device = self.net[0].weight.device
+        out = self.net(nn.functional.one_hot(z.to(device).long(), self.n_skills).float())
+        logits, loc_raw, std_raw = out.split(
+            [layout.n_logits, len(layout.continuous), len(layout.continuous)], dim=-1)
+        padded = torch.full((len(out), len(layout.categorical) * layout.max_choices),
+                            _ABSENT_LOGIT, device=device)
+        padded = padded.index_copy(1, layout.logit_slots.to(device), logits)
+        log_probs = padded.reshape(len(out), len(layout.categorical), -1).log_softmax(-1)
+        scale = (math.log(_MIN_STD) + math.log(_MAX_STD / _MIN_STD) * torch.sigmoid(std_raw)).exp()
+        return TaskDistribution(layout, log_probs, TruncatedUnitNormal(torch.sigmoid(loc_raw), scale))
 
     def distributions(self, z: torch.Tensor) -> dict[str, Distribution]:
         """Per-parameter distributions for skills z [B]: Categorical, or TruncatedUnitNormal(x)."""
-        onehot = nn.functional.one_hot(z.to(self._device()).long(), self.n_skills).float()
-        out = torch.split(self.net(onehot), self.sizes, dim=-1)
-        dists: dict[str, Distribution] = {}
-        for parameter, args in zip(self.space.parameters, out, strict=True):
-            if parameter.kind == "categorical":
-                dists[parameter.name] = Categorical(logits=args)
-            else:
-                loc = torch.sigmoid(args[..., 0])
-                log_std = math.log(_MIN_STD) + math.log(_MAX_STD / _MIN_STD) * torch.sigmoid(
-                    args[..., 1])
-                dists[parameter.name] = TruncatedUnitNormal(loc, log_std.exp())
-        return dists
+        return self.task_distribution(z).marginals()
 
     def entropy(self, z: torch.Tensor) -> torch.Tensor:
         """H(w|z) [B]: the sum of per-parameter entropies (parameters are independent given z)."""
-        return sum(d.entropy() for d in self.distributions(z).values())
+        return self.task_distribution(z).entropy()
 
     def log_prob(self, z: torch.Tensor, params: Sequence[Mapping[str, Any]]) -> torch.Tensor:
         """log g(w|z) [B] of one parameter dict per skill index, in normalised units."""
-        return _log_prob(self.space, self.distributions(z), params, self._device())
+        return self.task_distribution(z).log_prob(params)
 
     def sample(self, z: torch.Tensor, rng: np.random.Generator
                ) -> tuple[list[Params], torch.Tensor, torch.Tensor]:
         """w ~ g(.|z) for every z [B]: (parameter dicts, log g(w|z) [B], H(w|z) [B])."""
-        dists = self.distributions(z)
-        params = _draw(self.space, dists, rng.random((len(z), len(self.sizes))))
-        entropy = sum(d.entropy() for d in dists.values())
-        return params, _log_prob(self.space, dists, params, self._device()), entropy
+        dist = self.task_distribution(z)
+        params = dist.sample(rng)
+        return params, dist.log_prob(params), dist.entropy()
 
     def as_params_callable(self, z: int) -> Callable[[np.random.Generator], Params]:
         """rng -> one w ~ g(.|z) as a python dict: the `params=` of an episode for skill z.
@@ -184,50 +263,8 @@ class TaskGenerator(nn.Module):
         follows the generator as it is now even if g is updated before the env resets.
         """
         with torch.no_grad():
-            dists = self.distributions(torch.tensor([z]))
-
-        def draw(rng: np.random.Generator) -> Params:
-            return _draw(self.space, dists, rng.random((1, len(self.sizes))))[0]
-
-        return draw
-
-
-def _draw(space: TaskSpace, dists: Mapping[str, Distribution], uniforms: np.ndarray
-          ) -> list[Params]:
-    """Inverse-CDF samples from uniforms [B, n_params] as python dicts (str / float values)."""
-    u = torch.as_tensor(uniforms, dtype=torch.float64)
-    columns: list[list[Any]] = []
-    for i, parameter in enumerate(space.parameters):
-        dist = dists[parameter.name]
-        with torch.no_grad():
-            if parameter.kind == "categorical":
-                cdf = dist.probs.double().cumsum(-1).cpu()
-                index = (cdf < u[:, i:i + 1]).sum(-1).clamp(max=len(parameter.choices) - 1)
-                columns.append([parameter.choices[k] for k in index.tolist()])
-            else:
-                x = dist.icdf(u[:, i].to(dist.loc.device)).cpu()
-                span = parameter.high - parameter.low
-                columns.append([min(max(parameter.low + span * v, parameter.low), parameter.high)
-                                for v in x.tolist()])
-    return [dict(zip(space.names, row, strict=True)) for row in zip(*columns, strict=True)]
-
-
-def _log_prob(space: TaskSpace, dists: Mapping[str, Distribution],
-              params: Sequence[Mapping[str, Any]], device: torch.device) -> torch.Tensor:
-    """Sum over parameters of log g(w_i|z): the index of a choice, or x = (w - low) / span."""
-    terms = []
-    for parameter in space.parameters:
-        dist = dists[parameter.name]
-        if parameter.kind == "categorical":
-            value = torch.tensor([parameter.choices.index(w[parameter.name]) for w in params],
-                                 device=device)
-        else:
-            span = parameter.high - parameter.low
-            # float32 rounding can put x a hair outside [0, 1]; the clamp keeps it in the support
-            value = torch.tensor([(float(w[parameter.name]) - parameter.low) / span
-                                  for w in params], device=device).clamp(0.0, 1.0)
-        terms.append(dist.log_prob(value))
-    return torch.stack(terms).sum(0)
+            dist = self.task_distribution(torch.tensor([z]))
+        return lambda rng: dist.sample(rng)[0]
 
 
 # --------------------------------------------------------------------------- losses
@@ -420,15 +457,16 @@ class GeneratorLearner:
         return metrics
 
     def state_dict(self) -> dict[str, Any]:
-        """Everything an update depends on: weights, log alpha, both optimisers, the baselines."""
-        return {
+        """A snapshot (deep copy) of all an update depends on: weights, log alpha, both optimisers,
+        the baselines."""
+        return copy.deepcopy({
             "generator": self.generator.state_dict(),
-            "log_alpha": self.log_alpha.detach().clone(),
+            "log_alpha": self.log_alpha.detach(),
             "optimizer": self.optimizer.state_dict(),
             "alpha_optimizer": self.alpha_optimizer.state_dict(),
-            "baseline": self.baseline.clone(),
-            "baseline_count": self.baseline_count.clone(),
-        }
+            "baseline": self.baseline,
+            "baseline_count": self.baseline_count,
+        })
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         self.generator.load_state_dict(state["generator"])
