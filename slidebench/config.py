@@ -41,7 +41,7 @@ def _check(where: str, value: Any, annotation: Any) -> Any:
         args = typing.get_args(annotation)
         if not isinstance(value, list | tuple) or len(value) != len(args):
             raise ValueError(f"{where}: got {value!r}, expected a list of {len(args)} values")
-        return tuple(_check(f"{where}[{i}]", v, a) for i, (v, a) in enumerate(zip(value, args)))
+        return tuple(_check(f"{where}[{i}]", v, a) for i, (v, a) in enumerate(zip(value, args, strict=True)))
     if annotation is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ValueError(f"{where}: got {value!r}, expected a number")

@@ -9,15 +9,24 @@ uninterrupted one exactly.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
+import dm_env
 import numpy as np
 
 from slidebench.envs.registry import family_of, make_env
 from slidebench.envs.tabletop import EPISODE_STEPS, TabletopEnvironment
-from slidebench.methods.protocol import EnvInfo, Episode, Method, ParamsChoice, Phase, Transition
+from slidebench.methods.protocol import (
+    EnvInfo,
+    Episode,
+    EpisodeContext,
+    Method,
+    ParamsChoice,
+    Phase,
+    Transition,
+)
 from slidebench.nets import ObsLayout
 
 
@@ -58,15 +67,33 @@ class _ParamsSlot:
     space_sample: Callable[[np.random.Generator], Mapping[str, Any]]
 
 
-def run_episode(env: TabletopEnvironment, method: Method, layout: ObsLayout, phase: Phase,
-                explore: bool, learn: bool) -> tuple[Episode, dict[str, float]]:
+class EpisodeObserver(Protocol):
+    """Sees every episode the loop runs (training and evaluation), e.g. to record it."""
+
+    def on_episode_start(self, env: TabletopEnvironment, context: EpisodeContext,
+                         timestep: dm_env.TimeStep) -> None: ...
+
+    def on_step(self, env: TabletopEnvironment, action: np.ndarray, skill: int | None,
+                timestep: dm_env.TimeStep) -> None: ...
+
+    def on_episode_end(self, env: TabletopEnvironment) -> None: ...
+
+
+def run_episode(env: TabletopEnvironment, method: Method, layout: ObsLayout,
+                context: EpisodeContext, learn: bool,
+                observers: Sequence[EpisodeObserver] = ()) -> tuple[Episode, dict[str, float]]:
     """One episode; with `learn`, every transition and the episode go to the method."""
+    phase, explore = context.phase, not context.evaluation
     timestep = env.reset()
+    for observer in observers:
+        observer.on_episode_start(env, context, timestep)
     obs = [layout.flatten(timestep.observation)]
     actions, rewards, metrics = [], [], {}
     while not timestep.last():
         action = method.act(obs[-1], phase, explore)
         timestep = env.step(action)
+        for observer in observers:
+            observer.on_step(env, action, method.current_skill(), timestep)
         obs.append(layout.flatten(timestep.observation))
         actions.append(np.asarray(action, np.float32))
         rewards.append(float(timestep.reward))
@@ -76,6 +103,8 @@ def run_episode(env: TabletopEnvironment, method: Method, layout: ObsLayout, pha
                 or metrics
     episode = Episode(np.stack(obs), np.stack(actions), np.asarray(rewards, np.float32),
                       dict(env.task.params), terminated=bool(timestep.discount == 0.0))
+    for observer in observers:
+        observer.on_episode_end(env)
     if learn:
         metrics = {**metrics, **method.end_episode(episode, phase)}
     return episode, metrics
@@ -87,7 +116,7 @@ class LoopState:
 
     phase: Phase = "pretrain"
     iteration: int = 0           # within the current phase
-    episodes: int = 0
+    episodes: int = 0            # training episodes within the current phase
     next_eval: int = 0
 
 
@@ -98,7 +127,8 @@ class Loop:
                  budget: Budget,
                  on_eval: Callable[[int, list[float]], None],
                  on_metrics: Callable[[Phase, int, dict[str, float]], None],
-                 on_checkpoint: Callable[[], None]) -> None:
+                 on_checkpoint: Callable[[], None],
+                 observers: Sequence[EpisodeObserver] = ()) -> None:
         self.task, self.budget = task, budget
         family = family_of(task)
         seeds = np.random.SeedSequence(seed).generate_state(4)
@@ -114,12 +144,15 @@ class Loop:
         self.state = LoopState(phase="pretrain" if method.pretrains and budget.pretrain_iters
                                else "target")
         self._on_eval, self._on_metrics, self._on_checkpoint = on_eval, on_metrics, on_checkpoint
+        self.observers = tuple(observers)
         self._since_checkpoint = 0
 
     def evaluate(self) -> list[float]:
         """Returns of `eval_episodes` greedy episodes on the target task."""
-        return [float(run_episode(self.eval_env, self.method, self.layout, "target",
-                                  explore=False, learn=False)[0].rewards.sum())
+        context = EpisodeContext("target", self.state.iteration, evaluation=True,
+                                 index=self.state.next_eval // self.budget.eval_every)
+        return [float(run_episode(self.eval_env, self.method, self.layout, context, learn=False,
+                                  observers=self.observers)[0].rewards.sum())
                 for _ in range(self.budget.eval_episodes)]
 
     def run(self, progress: Callable[[int, dict[str, float]], None] | None = None) -> None:
@@ -127,7 +160,7 @@ class Loop:
         b, s = self.budget, self.state
         while True:
             if s.phase == "pretrain" and s.iteration >= b.pretrain_iters:
-                s.phase, s.iteration, s.next_eval = "target", 0, 0
+                s.phase, s.iteration, s.next_eval, s.episodes = "target", 0, 0, 0
                 self._on_checkpoint()
             if s.phase == "target" and s.next_eval <= s.iteration and s.next_eval <= b.target_iters:
                 self._on_eval(s.next_eval, self.evaluate())
@@ -138,8 +171,9 @@ class Loop:
             choice = self.method.begin_episode(s.phase, self.rng)
             if s.phase == "pretrain":
                 self._slot.choice = choice
-            episode, metrics = run_episode(env, self.method, self.layout, s.phase,
-                                           explore=True, learn=True)
+            context = EpisodeContext(s.phase, s.iteration, evaluation=False, index=s.episodes)
+            episode, metrics = run_episode(env, self.method, self.layout, context, learn=True,
+                                           observers=self.observers)
             steps = len(episode.actions)
             s.iteration += steps
             s.episodes += 1

@@ -12,7 +12,6 @@ A complete run is not repeated; a partial one resumes from its checkpoint.
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import time
@@ -55,9 +54,10 @@ def validate(cfg: Mapping[str, Any]) -> tuple[Budget, Path]:
         raise ValueError(f"unknown config key(s) {', '.join(unknown)}; allowed: "
                          f"{', '.join(sorted(TOP_LEVEL))}")
     if cfg["task"] not in targets():
+        families = [n for n in env_names() if n not in targets()]
         raise ValueError(f"task: got {cfg['task']!r}, expected a target task: "
-                         f"{', '.join(targets())} (families {', '.join(n for n in env_names() if n not in targets())} "
-                         "are pre-training spaces, not targets)")
+                         f"{', '.join(targets())} (the families {', '.join(families)} are "
+                         "pre-training spaces, not targets)")
     if cfg["device"] not in ("cpu", "cuda"):
         raise ValueError(f"device: got {cfg['device']!r}, expected 'cpu' or 'cuda'")
     if cfg["device"] == "cuda" and not torch.cuda.is_available():

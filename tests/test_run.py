@@ -115,6 +115,9 @@ class ExampleRandom:
     def act(self, obs: np.ndarray, phase: Phase, explore: bool) -> np.ndarray:
         return self.rng.uniform(self.info.action_low, self.info.action_high)
 
+    def current_skill(self) -> int | None:
+        return None
+
     def observe(self, transition: Transition, phase: Phase) -> dict[str, float]:
         return {}
 

@@ -56,6 +56,16 @@ class Episode:
     terminated: bool
 
 
+@dataclass(frozen=True)
+class EpisodeContext:
+    """Where an episode sits in a run, for observers such as the trajectory recorder."""
+
+    phase: Phase
+    iteration: int        # iterations of this phase done before the episode
+    evaluation: bool      # a greedy evaluation episode (not used for learning)
+    index: int            # episode number within its phase (training) or evaluation round
+
+
 @runtime_checkable
 class Method(Protocol):
     """A skill-learning or RL method as the loop drives it.
@@ -71,6 +81,11 @@ class Method(Protocol):
 
     def act(self, obs: np.ndarray, phase: Phase, explore: bool) -> np.ndarray:
         """An action for a flat observation; `explore=False` during evaluation."""
+        ...
+
+    def current_skill(self) -> int | None:
+        """The skill index behind the latest action (pre-training: z; target stage: pi_h's
+        choice), or None for methods without skills; recorded with each step."""
         ...
 
     def observe(self, transition: Transition, phase: Phase) -> dict[str, float]:

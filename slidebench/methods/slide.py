@@ -82,6 +82,7 @@ class Slide:
         self.batch = gen.batch_size
         self.z = 0
         self.steps = 0
+        self._phase: Phase = "pretrain"
 
     # ----- protocol ---------------------------------------------------------------------------
     def begin_episode(self, phase: Phase, rng: np.random.Generator) -> ParamsChoice:
@@ -93,9 +94,13 @@ class Slide:
         return self.generator.generator.as_params_callable(self.z)
 
     def act(self, obs: np.ndarray, phase: Phase, explore: bool) -> np.ndarray:
+        self._phase = phase
         if phase == "target":
             return self.hierarchy.act(obs, explore)
         return self.skills.act(obs, self.z, deterministic=not explore)
+
+    def current_skill(self) -> int | None:
+        return self.hierarchy.choice if self._phase == "target" else self.z
 
     def observe(self, transition: Transition, phase: Phase) -> dict[str, float]:
         if phase == "target":
