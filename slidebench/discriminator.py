@@ -101,7 +101,7 @@ class DiscriminatorLearner:
             self.net = TaskDiscriminator(layout, act_dim, n_skills, self.cfg.hidden)
         self.net.to(self.device)
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=self.cfg.lr,
-                                          betas=self.cfg.betas)
+                                          betas=self.cfg.betas, fused=True)
 
     def _inputs(self, traj: Mapping[str, torch.Tensor], z: torch.Tensor
                 ) -> tuple[Trajectories, torch.Tensor]:
@@ -117,6 +117,15 @@ class DiscriminatorLearner:
 
     def update(self, traj: Mapping[str, torch.Tensor], z: torch.Tensor) -> dict[str, float]:
         """One Adam step on the cross-entropy; metrics measured on this batch before the step."""
+        return self.score_and_update(traj, z)[1]
+
+    def score_and_update(self, traj: Mapping[str, torch.Tensor], z: torch.Tensor
+                         ) -> tuple[torch.Tensor, dict[str, float]]:
+        """log q(z|tau) [B] (detached) from the weights before the step, then the step's metrics.
+
+        Algorithm 1's order: the inter-skill diversity is computed with q, then q is updated, then
+        g; one forward pass serves both, where `log_prob` followed by `update` would cost two.
+        """
         traj, z = self._inputs(traj, z)
         logits = self.net(traj)
         loss = discriminator_loss(logits, z)
@@ -124,7 +133,8 @@ class DiscriminatorLearner:
         loss.backward()
         self.optimizer.step()
         accuracy = (logits.argmax(-1) == z).float().mean()
-        return {"loss": loss.item(), "accuracy": accuracy.item()}
+        log_q = skill_log_prob(logits.detach(), z)
+        return log_q, {"loss": loss.item(), "accuracy": accuracy.item()}
 
     def state_dict(self) -> dict[str, Any]:
         """A snapshot (deep copy) of the weights and the optimiser state."""

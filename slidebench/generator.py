@@ -376,9 +376,9 @@ class GeneratorLearner:
         self.log_alpha = torch.tensor(math.log(self.cfg.initial_alpha), device=self.device,
                                       requires_grad=True)
         self.optimizer = torch.optim.Adam(self.generator.parameters(), lr=self.cfg.lr,
-                                          betas=self.cfg.betas)
+                                          betas=self.cfg.betas, fused=True)
         self.alpha_optimizer = torch.optim.Adam([self.log_alpha], lr=self.cfg.alpha_lr,
-                                                betas=self.cfg.betas)
+                                                betas=self.cfg.betas, fused=True)
         self.baseline = torch.zeros(n_skills, device=self.device)
         self.baseline_count = torch.zeros(n_skills, dtype=torch.long, device=self.device)
 

@@ -87,6 +87,18 @@ def test_log_prob_is_a_normalised_posterior() -> None:
     assert not log_prob.requires_grad
 
 
+def test_score_and_update_scores_with_the_weights_before_the_step() -> None:
+    rng = np.random.default_rng(3)
+    learner = DiscriminatorLearner(LAYOUT, ACT_DIM, 4, seed=0)
+    z = rng.integers(4, size=16)
+    traj = _episodes(z, rng, "actions")
+    before = learner.log_prob(traj, torch.as_tensor(z))
+    log_q, metrics = learner.score_and_update(traj, torch.as_tensor(z))
+    torch.testing.assert_close(log_q, before)
+    assert not torch.allclose(learner.log_prob(traj, torch.as_tensor(z)), before)
+    assert metrics["loss"] == pytest.approx(-before.mean().item(), rel=1e-5)
+
+
 def test_padding_beyond_the_last_step_is_ignored() -> None:
     rng = np.random.default_rng(2)
     learner = DiscriminatorLearner(LAYOUT, ACT_DIM, 4, seed=0)
