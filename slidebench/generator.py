@@ -15,6 +15,8 @@ truncated to the parameter's range [low, high], in normalised units x = (w - low
 Truncation, not clipping or squashing, because it is the one Gaussian-family choice whose sampling,
 log-density and entropy agree exactly and in closed form: clipping puts point masses on the bounds
 (no density, so H(w|z) would be wrong), and a sigmoid-squashed Gaussian has no analytic entropy.
+A Beta law on [0, 1] would be exact too; the truncated Gaussian keeps the arguments the paper names
+(a mean and a standard deviation per continuous parameter).
 Its maximum-entropy limit (std -> infinity) is the uniform law on the range, entropy 0.
 
 Entropies and log-probabilities are in nats of the normalised variable x for continuous parameters,
@@ -31,7 +33,7 @@ import copy
 import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 import torch
@@ -106,7 +108,8 @@ class TruncatedUnitNormal(Distribution):
 
 def max_entropy(space: TaskSpace) -> float:
     """The largest H(w|z) in normalised nats: every parameter uniform (our units, module doc)."""
-    return sum(math.log(len(p.choices)) for p in space.parameters if p.kind == "categorical")
+    return float(sum(math.log(len(p.choices)) for p in space.parameters
+                     if p.kind == "categorical"))
 
 
 # Logit of a choice a categorical parameter does not have, in the padded [.., max_choices] layout.
@@ -117,7 +120,6 @@ class _SpaceLayout:
     """Where each task parameter sits in the generator's grouped tensors (built once per space)."""
 
     def __init__(self, space: TaskSpace) -> None:
-        self.space = space
         self.names = space.names
         self.categorical = [p for p in space.parameters if p.kind == "categorical"]
         self.continuous = [p for p in space.parameters if p.kind == "continuous"]
@@ -174,8 +176,8 @@ class TaskDistribution:
         u = torch.as_tensor(rng.random((batch, n_categorical + len(layout.continuous))))
         with torch.no_grad():
             cdf = self.log_probs.double().exp().cumsum(-1).cpu()
-            index = (cdf < u[:, :n_categorical, None]).sum(-1)
-            index = torch.minimum(index, layout.n_choices - 1).tolist()
+            above = (cdf < u[:, :n_categorical, None]).sum(-1)
+            index = torch.minimum(above, layout.n_choices - 1).tolist()
             x = self.continuous.icdf(u[:, n_categorical:].to(self.log_probs.device)).cpu().numpy()
         values = np.clip(layout.low + (layout.high - layout.low) * x, layout.low, layout.high)
         params = []
@@ -211,7 +213,7 @@ class TaskGenerator(nn.Module):
         self.n_skills = n_skills
         self.layout = _SpaceLayout(space)
         self.net = mlp(n_skills, hidden, self.layout.n_outputs)
-        head = self.net[-1]
+        head = cast(nn.Linear, self.net[-1])
         fraction = math.log(_INIT_STD / _MIN_STD) / math.log(_MAX_STD / _MIN_STD)
         with torch.no_grad():
             head.weight.zero_()
@@ -226,14 +228,15 @@ class TaskGenerator(nn.Module):
     def task_distribution(self, z: torch.Tensor) -> TaskDistribution:
         """g(.|z) for skills z [B], grouped for fast entropy, log-prob and sampling."""
         layout = self.layout
-        device = self.net[0].weight.device
+        device = cast(nn.Linear, self.net[0]).weight.device
         out = self.net(nn.functional.one_hot(z.to(device).long(), self.n_skills).float())
         logits, loc_raw, std_raw = out.split(
             [layout.n_logits, len(layout.continuous), len(layout.continuous)], dim=-1)
         padded = torch.full((len(out), len(layout.categorical) * layout.max_choices),
                             _ABSENT_LOGIT, device=device)
         padded = padded.index_copy(1, layout.logit_slots.to(device), logits)
-        log_probs = padded.reshape(len(out), len(layout.categorical), -1).log_softmax(-1)
+        log_probs = padded.reshape(len(out), len(layout.categorical), layout.max_choices)
+        log_probs = log_probs.log_softmax(-1)
         scale = (math.log(_MIN_STD) + math.log(_MAX_STD / _MIN_STD) * torch.sigmoid(std_raw)).exp()
         return TaskDistribution(layout, log_probs, TruncatedUnitNormal(torch.sigmoid(loc_raw), scale))
 
