@@ -124,10 +124,10 @@ class Slide:
         self.episodes.add(episode.obs, episode.actions, episode.rewards, self.z, episode.params,
                           behaviour, discounted_return(episode.rewards, self.cfg.gamma))
         batch = self.episodes.sample(min(self.batch, len(self.episodes)), self.rng)
-        metrics = {f"discriminator/{k}": v for k, v in
-                   self.discriminator.update(batch.trajectories, batch.z).items()}
+        # Algorithm 1: score the batch with q before q's own update, then step g on that score.
+        log_q, disc_metrics = self.discriminator.score_and_update(batch.trajectories, batch.z)
+        metrics = {f"discriminator/{k}": v for k, v in disc_metrics.items()}
         if self.cfg.generator == "learned":
-            log_q = self.discriminator.log_prob(batch.trajectories, batch.z)
             metrics.update({f"generator/{k}": v for k, v in self.generator.update(
                 batch.z, batch.params, log_q, batch.discounted_return,
                 batch.generator_log_prob).items()})
