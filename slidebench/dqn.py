@@ -1,0 +1,222 @@
+"""Double DQN (van Hasselt et al. 2016): SLIDE's high-level policy pi_h(z|s) over K skills.
+
+Each high-level step picks one skill index z; the learnt skill then runs for its fixed horizon and
+the transition (s, z, summed reward, s', discount) goes to replay. The Q-network is the same
+object-centric encoder as the skills' networks plus an MLP head with one output per skill.
+Double DQN picks the next action with the online network and evaluates it with the target
+network, which removes most of Q-learning's overestimation.
+
+Like `sac.py`, the update is one pure function of (parameters, target, Adam state, batch) that
+runs eagerly or compiled as one graph; the flat-vector and Adam helpers come from `sac.py`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from slidebench.nets import ObjectCentricEncoder, ObsLayout, mlp
+from slidebench.sac import CompiledOrEager, ParamVector, adam_scalars, adam_step, leaves
+
+Tensor = torch.Tensor
+
+
+@dataclass(frozen=True)
+class DQNConfig:
+    """Hyperparameters of the high-level Double DQN (sources in each field's docstring)."""
+
+    hidden: int = 64
+    """Width of every hidden layer, encoder included (paper, "Implementation Details")."""
+    lr: float = 3e-4
+    """Adam learning rate (paper, "Implementation Details")."""
+    betas: tuple[float, float] = (0.9, 0.999)
+    """Adam moment decays (paper; PyTorch's default)."""
+    eps: float = 1e-8
+    """Adam denominator constant (PyTorch's default)."""
+    batch_size: int = 128
+    """Transitions per gradient update (paper, "Implementation Details")."""
+    gamma: float = 0.99
+    """Discount per high-level step (our choice: tasks last a handful of skill calls, so a long
+    horizon costs nothing and keeps the later placements of multi-object tasks visible)."""
+    tau: float = 0.005
+    """Polyak rate of the target network per update (our choice: the same soft update as the SAC
+    critics instead of a hard copy every N updates, so there is no extra period to tune)."""
+    epsilon_start: float = 1.0
+    """Exploration rate at the first scheduled step (our choice: start fully random, the usual
+    DQN schedule)."""
+    epsilon_end: float = 0.05
+    """Exploration rate after the decay (our choice: keeps trying every skill now and then)."""
+    epsilon_decay_steps: int = 10_000
+    """High-level steps of the linear decay from start to end (our choice: about a tenth of a
+    target-task budget measured in skill calls)."""
+    huber_delta: float = 1.0
+    """Huber loss threshold (our choice, as in Mnih et al. 2015: beyond it the TD error's
+    gradient is clipped, so rare large task rewards do not swamp the update)."""
+    compile: bool = False
+    """Compile the whole update with torch.compile (fullgraph); falls back to eager on failure."""
+    device: str = "cpu"
+    """Torch device of parameters and batches."""
+
+
+def linear_epsilon(step: int, start: float, end: float, decay_steps: int) -> float:
+    """Exploration rate after `step` steps: linear from start to end, then constant."""
+    if decay_steps <= 0:
+        return end
+    return start + (end - start) * min(step / decay_steps, 1.0)
+
+
+def double_dqn_target(
+    reward: Tensor, discount: Tensor, q_next_online: Tensor, q_next_target: Tensor, gamma: float
+) -> Tensor:
+    """r + gamma * d * Q_target(s', argmax_a Q_online(s', a)) (van Hasselt et al. 2016, eq. 4)."""
+    best = q_next_online.argmax(dim=-1, keepdim=True)
+    return reward + gamma * discount * q_next_target.gather(-1, best).squeeze(-1)
+
+
+def dqn_loss(q_taken: Tensor, target: Tensor, huber_delta: float) -> Tensor:
+    """Mean Huber loss between Q(s, a) and its (gradient-free) target."""
+    return F.huber_loss(q_taken, target, delta=huber_delta)
+
+
+class QNetwork(nn.Module):
+    """Observation -> one Q value per skill."""
+
+    def __init__(self, layout: ObsLayout, n_actions: int, hidden: int) -> None:
+        super().__init__()
+        self.encoder = ObjectCentricEncoder(layout, hidden)
+        self.head = mlp(self.encoder.out_dim, hidden, n_actions)
+
+
+class DQNLearner:
+    """Double DQN over flat observations (`ObsLayout.flatten`) and `n_actions` discrete actions.
+
+    `update` takes a batch dict with obs, action (integer indices, [B] or [B, 1], any dtype),
+    reward, next_obs and discount, and returns scalar metrics.
+    """
+
+    def __init__(self, layout: ObsLayout, n_actions: int, cfg: DQNConfig, seed: int) -> None:
+        self.layout = layout
+        self.n_actions = n_actions
+        self.cfg = cfg
+        self.device = torch.device(cfg.device)
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(int(np.random.SeedSequence(seed).generate_state(1)[0]))
+            net = QNetwork(layout, n_actions, cfg.hidden)
+        self._net = ParamVector({"encoder": net.encoder, "head": net.head})
+        for m in self._net.modules.values():
+            m.to(self.device).requires_grad_(False)
+        self._theta = self._net.pack().to(self.device)
+        self._target = self._theta.clone()
+        self._exp_avg = torch.zeros_like(self._theta)
+        self._exp_avg_sq = torch.zeros_like(self._theta)
+        self._step = 0
+        self.act_steps = 0  # calls to `act` on the epsilon schedule
+        self._params: dict[str, dict[str, Tensor]] | None = None
+        self._update_fn = CompiledOrEager(self._update, cfg.compile)
+
+    @property
+    def compiled(self) -> bool:
+        """Whether updates run compiled (False when eager by config or after a fallback)."""
+        return self._update_fn.compiled
+
+    @property
+    def epsilon(self) -> float:
+        """The scheduled exploration rate for the next `act(..., epsilon=None)`."""
+        cfg = self.cfg
+        return linear_epsilon(self.act_steps, cfg.epsilon_start, cfg.epsilon_end,
+                              cfg.epsilon_decay_steps)
+
+    def q_values(self, obs_flat: np.ndarray) -> np.ndarray:
+        """Q values [n_actions] for one flat observation, or [n, n_actions] for n of them."""
+        obs = torch.as_tensor(np.asarray(obs_flat), dtype=torch.float32, device=self.device)
+        with torch.no_grad():
+            if self._params is None:
+                self._params = self._net.unflatten(self._theta)
+            q = self._q(self._params, obs.reshape(-1, self.layout.flat_dim))
+        return q.reshape(*obs.shape[:-1], self.n_actions).cpu().numpy()
+
+    def act(self, obs_flat: np.ndarray, epsilon: float | None, rng: np.random.Generator) -> int:
+        """Epsilon-greedy skill index for one observation.
+
+        `epsilon=None` follows the configured schedule and advances it by one step (training);
+        pass a number, e.g. 0.0 for greedy evaluation, to leave the schedule alone.
+        """
+        if epsilon is None:
+            epsilon = self.epsilon
+            self.act_steps += 1
+        if rng.random() < epsilon:
+            return int(rng.integers(self.n_actions))
+        return int(np.argmax(self.q_values(obs_flat)))
+
+    def update(self, batch: Mapping[str, Tensor]) -> dict[str, float]:
+        """One gradient step on the Huber TD loss, then polyak-average the target network.
+
+        Returns loss and q_mean (mean Q of the batch's actions, before the step).
+        """
+        self._step += 1
+        adam = adam_scalars(self._step, self.cfg.lr, self.cfg.betas).to(self.device)
+        action = batch["action"].to(self.device).reshape(-1).long()
+        out = self._update_fn(
+            self._theta, self._target, self._exp_avg, self._exp_avg_sq, adam,
+            batch["obs"].to(self.device), action, batch["reward"].to(self.device),
+            batch["next_obs"].to(self.device), batch["discount"].to(self.device),
+        )
+        self._theta, self._target, self._exp_avg, self._exp_avg_sq, metrics = out
+        self._params = None
+        loss, q_mean = metrics.tolist()
+        return {"loss": loss, "q_mean": q_mean}
+
+    def _update(
+        self, theta: Tensor, target: Tensor, exp_avg: Tensor, exp_avg_sq: Tensor, adam: Tensor,
+        obs: Tensor, action: Tensor, reward: Tensor, next_obs: Tensor, discount: Tensor,
+    ) -> tuple[Tensor, ...]:
+        """The pure update: new (theta, target, exp_avg, exp_avg_sq) and metrics [2]."""
+        cfg = self.cfg
+        theta = theta.detach().requires_grad_(True)
+        params = self._net.unflatten(theta)
+        with torch.no_grad():
+            y = double_dqn_target(reward, discount, self._q(params, next_obs),
+                                  self._q(self._net.unflatten(target), next_obs), cfg.gamma)
+        q_taken = self._q(params, obs).gather(-1, action.unsqueeze(-1)).squeeze(-1)
+        loss = dqn_loss(q_taken, y, cfg.huber_delta)
+        grads = torch.autograd.grad(loss, leaves(params))
+        with torch.no_grad():
+            grad = torch.cat([g.reshape(-1) for g in grads])
+            theta, exp_avg, exp_avg_sq = adam_step(
+                theta.detach(), grad, exp_avg, exp_avg_sq, adam, cfg.betas, cfg.eps)
+            target = target.lerp(theta, cfg.tau)
+            metrics = torch.stack([loss, q_taken.mean()]).detach()
+        return theta, target, exp_avg, exp_avg_sq, metrics
+
+    def _q(self, params: Mapping[str, Mapping[str, Tensor]], obs: Tensor) -> Tensor:
+        return self._net.call("head", params, self._net.call("encoder", params, obs))
+
+    def state_dict(self) -> dict[str, Any]:
+        """Q-network, target network, Adam state and the exploration schedule, as copies."""
+        return {
+            "q_network": self._net.named(self._theta),
+            "target_network": self._net.named(self._target),
+            "adam": {"exp_avg": self._exp_avg.clone(), "exp_avg_sq": self._exp_avg_sq.clone(),
+                     "step": self._step},
+            "act_steps": self.act_steps,
+        }
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Restore a `state_dict` of a learner with the same layout and number of actions."""
+        theta = self._net.from_named(state["q_network"]).to(self.device)
+        adam = state["adam"]
+        if adam["exp_avg"].shape != theta.shape:
+            raise ValueError("Adam state does not match the parameter vector")
+        self._theta = theta
+        self._target = self._net.from_named(state["target_network"]).to(self.device)
+        self._exp_avg = adam["exp_avg"].clone().to(self.device)
+        self._exp_avg_sq = adam["exp_avg_sq"].clone().to(self.device)
+        self._step = int(adam["step"])
+        self.act_steps = int(state["act_steps"])
+        self._params = None

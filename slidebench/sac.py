@@ -1,0 +1,527 @@
+"""Soft actor-critic (Haarnoja et al. 2018), optionally conditioned on a discrete skill z.
+
+The low-level skills of SLIDE are one SAC agent whose actor and critics see the one-hot skill index
+concatenated to the encoded observation (K = 0 gives plain, unconditioned SAC). Actions live in
+[-1, 1] through a tanh-squashed Gaussian; the entropy temperature is learnt towards -act_dim.
+
+The update is written functionally so that it can be compiled as one graph (PERFORMANCE_NOTES:
+`torch.optim` always breaks the graph). All trainable numbers -- actor, twin critics and
+log(alpha) -- live end to end in one flat vector `theta`; the modules are shape templates called
+through `torch.func.functional_call`. One update is a pure function of (theta, critic targets, Adam
+moments, step, batch, noise) returning their new values, with Adam and polyak averaging written out
+on tensors. The three losses are evaluated at the pre-update parameters and differentiated in one
+backward pass: the critic target is computed without gradient, the actor sees the critics through
+detached parameters and features, and the temperature loss sees a detached log-probability, so
+each loss only reaches its own parameters. The eager path runs the very same function uncompiled.
+
+`FlatSpec`, `ParamVector`, `adam_step` and `CompiledOrEager` are shared with `dqn.py`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+from torch.func import functional_call
+
+from slidebench.nets import ObjectCentricEncoder, ObsLayout, mlp
+
+Tensor = torch.Tensor
+_INDUCTOR_CACHE = Path(__file__).resolve().parents[1] / ".cache" / "inductor"
+_HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
+
+
+@dataclass(frozen=True)
+class SACConfig:
+    """Hyperparameters of the SAC learner (sources in each field's docstring)."""
+
+    hidden: int = 64
+    """Width of every hidden layer, encoders included (paper, "Implementation Details")."""
+    lr: float = 3e-4
+    """Adam learning rate of actor, critics and temperature (paper; also the SAC paper's value)."""
+    betas: tuple[float, float] = (0.9, 0.999)
+    """Adam moment decays (paper; PyTorch's default)."""
+    eps: float = 1e-8
+    """Adam denominator constant (PyTorch's default)."""
+    batch_size: int = 128
+    """Transitions per gradient update (paper, "Implementation Details")."""
+    gamma: float = 0.99
+    """Discount of the skill MDP (SAC paper)."""
+    tau: float = 0.005
+    """Polyak rate of the critic targets, per update (SAC paper)."""
+    init_alpha: float = 0.1
+    """Initial entropy temperature (our choice; SB3's default is 1.0, which drowns the small
+    distance rewards of our tasks in entropy bonus for the first thousands of updates)."""
+    target_entropy: float | None = None
+    """Entropy the temperature is tuned towards; None means -act_dim (SAC paper, v2)."""
+    log_std_bounds: tuple[float, float] = (-5.0, 2.0)
+    """Range the actor's log-std is squashed into with a tanh (CleanRL's values)."""
+    compile: bool = False
+    """Compile the whole update with torch.compile (fullgraph, C++ wrapper); ~20-40 s the first
+    time, ~5 s with a warm inductor cache. Falls back to eager, with a warning, if it fails."""
+    device: str = "cpu"
+    """Torch device of parameters, batches and samplers."""
+
+
+# ---------------------------------------------------------------------------------------------
+# Flat parameter vectors, functional Adam and optional compilation (shared with dqn.py)
+
+
+@dataclass(frozen=True)
+class FlatSpec:
+    """Names, shapes and offsets of a module's parameters inside one flat float32 vector."""
+
+    names: tuple[str, ...]
+    shapes: tuple[torch.Size, ...]
+    offsets: tuple[int, ...]
+    size: int
+
+    @classmethod
+    def of(cls, module: nn.Module) -> FlatSpec:
+        names, shapes, offsets, size = [], [], [], 0
+        for name, p in module.named_parameters():
+            names.append(name)
+            shapes.append(p.shape)
+            offsets.append(size)
+            size += p.numel()
+        return cls(tuple(names), tuple(shapes), tuple(offsets), size)
+
+    def views(self, flat: Tensor) -> dict[str, Tensor]:
+        """The parameters as views into `flat` (its first `size` entries)."""
+        return {
+            name: flat[off:off + shape.numel()].view(shape)
+            for name, shape, off in zip(self.names, self.shapes, self.offsets, strict=True)
+        }
+
+
+class ParamVector:
+    """Several named modules whose parameters are laid end to end in one flat vector."""
+
+    def __init__(self, modules: Mapping[str, nn.Module]) -> None:
+        self.modules = dict(modules)
+        self.specs = {key: FlatSpec.of(m) for key, m in self.modules.items()}
+        self.starts: dict[str, int] = {}
+        start = 0
+        for key, spec in self.specs.items():
+            self.starts[key] = start
+            start += spec.size
+        self.size = start
+
+    def pack(self) -> Tensor:
+        """The modules' current parameters as one new flat vector."""
+        return torch.cat([p.detach().reshape(-1) for m in self.modules.values()
+                          for p in m.parameters()])
+
+    def unflatten(self, flat: Tensor) -> dict[str, dict[str, Tensor]]:
+        """Per module, its parameters as views into `flat`."""
+        return {key: spec.views(flat[self.starts[key]:]) for key, spec in self.specs.items()}
+
+    def call(self, key: str, params: Mapping[str, Mapping[str, Tensor]], *args: Tensor) -> Tensor:
+        """Evaluate module `key` with the given (unflattened) parameters."""
+        return functional_call(self.modules[key], dict(params[key]), args)
+
+    def named(self, flat: Tensor) -> dict[str, Tensor]:
+        """`{"module.param": tensor}` copies, the readable form used in checkpoints."""
+        return {f"{key}.{name}": t.clone()
+                for key, params in self.unflatten(flat).items() for name, t in params.items()}
+
+    def from_named(self, named: Mapping[str, Tensor]) -> Tensor:
+        """Inverse of `named`: one flat vector in this vector's order."""
+        keys = [f"{key}.{name}" for key, spec in self.specs.items() for name in spec.names]
+        if sorted(keys) != sorted(named):
+            raise ValueError("parameter names do not match this network layout")
+        return torch.cat([named[k].reshape(-1) for k in keys])
+
+
+def leaves(params: Mapping[str, Mapping[str, Tensor]]) -> list[Tensor]:
+    """All parameter views of `ParamVector.unflatten`, in flat-vector order."""
+    return [t for module in params.values() for t in module.values()]
+
+
+def adam_scalars(step: int, lr: float, betas: tuple[float, float]) -> Tensor:
+    """[lr / (1 - beta1^t), sqrt(1 - beta2^t)] for the t-th Adam step, in double precision like
+    `torch.optim.Adam`. Computed outside the compiled graph: inside it, inductor recomputes the
+    powers for every vector of parameters."""
+    beta1, beta2 = betas
+    return torch.tensor([lr / (1 - beta1**step), math.sqrt(1 - beta2**step)])
+
+
+def adam_step(
+    theta: Tensor, grad: Tensor, exp_avg: Tensor, exp_avg_sq: Tensor, scalars: Tensor,
+    betas: tuple[float, float], eps: float,
+) -> tuple[Tensor, Tensor, Tensor]:
+    """One Adam step (Kingma & Ba 2015) on a flat vector, computed as `torch.optim.Adam` does.
+
+    `scalars` comes from `adam_scalars`; returns new (theta, exp_avg, exp_avg_sq) and leaves the
+    inputs untouched.
+    """
+    beta1, beta2 = betas
+    step_size, bias_correction2_sqrt = scalars[0], scalars[1]
+    exp_avg = exp_avg.lerp(grad, 1 - beta1)
+    exp_avg_sq = exp_avg_sq * beta2 + (1 - beta2) * (grad * grad)
+    denom = exp_avg_sq.sqrt() / bias_correction2_sqrt + eps
+    return theta - step_size * (exp_avg / denom), exp_avg, exp_avg_sq
+
+
+def _use_repo_inductor_cache() -> None:
+    """Keep inductor's compiled kernels in the checkout's .cache/ (notes: not the system tmp)."""
+    os.environ.setdefault("TORCHINDUCTOR_CACHE_DIR", str(_INDUCTOR_CACHE))
+
+
+class CompiledOrEager:
+    """Calls `fn` compiled as one graph, or eagerly; a failed compile warns and falls back.
+
+    Compilation happens on the first call. Until a compiled call has succeeded, any exception
+    is taken as a compile failure (missing C++ compiler, unsupported op, ...), so the learner
+    keeps working; afterwards exceptions propagate as usual. Calls run with grad mode on, since
+    `fn` takes gradients itself.
+    """
+
+    def __init__(self, fn: Callable[..., Any], compile: bool) -> None:
+        self._eager = fn
+        self._fn = fn
+        self._verified = not compile
+        # trace_autograd_ops lets dynamo put `torch.autograd.grad` inside the graph; entered on
+        # every call (6 us) so that a recompile, e.g. for a new batch size, also sees it.
+        self._tracing = torch._dynamo.config.patch(trace_autograd_ops=True)
+        if compile:
+            _use_repo_inductor_cache()
+            # fallback_random: any random op inside the graph draws from ATen's generator, as in
+            # eager mode (ours draw noise outside the graph, so this only guards future edits).
+            self._fn = torch.compile(
+                fn, fullgraph=True, dynamic=False,
+                options={"cpp_wrapper": True, "fallback_random": True},
+            )
+
+    @property
+    def compiled(self) -> bool:
+        """Whether calls run the compiled graph (False for eager or after a fallback)."""
+        return self._fn is not self._eager
+
+    def __call__(self, *args: Any) -> Any:
+        with torch.enable_grad(), self._tracing:
+            if self._verified:
+                return self._fn(*args)
+            try:
+                out = self._fn(*args)
+            except Exception as exc:  # any failure to compile means: run eagerly
+                warnings.warn(f"torch.compile failed, running the update eagerly: {exc!r}",
+                              RuntimeWarning, stacklevel=2)
+                self._fn = self._eager
+                out = self._eager(*args)
+            self._verified = True
+            return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Networks and pure loss functions
+
+
+class Actor(nn.Module):
+    """Observation (+ skill one-hot) -> mean and raw log-std of a Gaussian over actions."""
+
+    def __init__(self, layout: ObsLayout, act_dim: int, n_skills: int, hidden: int) -> None:
+        super().__init__()
+        self.encoder = ObjectCentricEncoder(layout, hidden)
+        self.head = mlp(self.encoder.out_dim + n_skills, hidden, 2 * act_dim)
+
+
+class Critic(nn.Module):
+    """Observation (+ skill one-hot) and action -> Q value."""
+
+    def __init__(self, layout: ObsLayout, act_dim: int, n_skills: int, hidden: int) -> None:
+        super().__init__()
+        self.encoder = ObjectCentricEncoder(layout, hidden)
+        self.head = mlp(self.encoder.out_dim + n_skills + act_dim, hidden, 1)
+
+
+def squashed_gaussian(
+    mean: Tensor, raw_log_std: Tensor, noise: Tensor, log_std_bounds: tuple[float, float]
+) -> tuple[Tensor, Tensor]:
+    """Reparameterised sample a = tanh(mean + std * noise) in [-1, 1] and its log-density.
+
+    The log-std is squashed into its bounds with a tanh (CleanRL); the tanh correction
+    log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2u)) is the numerically stable form (SAC paper,
+    appendix C).
+    """
+    low, high = log_std_bounds
+    log_std = low + 0.5 * (high - low) * (torch.tanh(raw_log_std) + 1.0)
+    u = mean + log_std.exp() * noise
+    gaussian = (-0.5 * noise.square() - log_std - _HALF_LOG_2PI).sum(-1)
+    correction = (2.0 * (math.log(2.0) - u - F.softplus(-2.0 * u))).sum(-1)
+    return torch.tanh(u), gaussian - correction
+
+
+def soft_target(
+    reward: Tensor, discount: Tensor, q1_next: Tensor, q2_next: Tensor, next_log_prob: Tensor,
+    alpha: Tensor, gamma: float,
+) -> Tensor:
+    """Soft Bellman target r + gamma * d * (min_i Q_i'(s', a') - alpha * log pi(a'|s'))."""
+    return reward + gamma * discount * (torch.minimum(q1_next, q2_next) - alpha * next_log_prob)
+
+
+def critic_loss(q1: Tensor, q2: Tensor, target: Tensor) -> Tensor:
+    """Sum over the twin critics of 1/2 the mean squared soft Bellman error (SAC paper, eq. 5)."""
+    return 0.5 * (q1 - target).square().mean() + 0.5 * (q2 - target).square().mean()
+
+
+def actor_loss(log_prob: Tensor, q1_pi: Tensor, q2_pi: Tensor, alpha: Tensor) -> Tensor:
+    """E[alpha * log pi(a|s) - min_i Q_i(s, a)], a ~ pi (SAC paper, eq. 7, with twin critics)."""
+    return (alpha * log_prob - torch.minimum(q1_pi, q2_pi)).mean()
+
+
+def alpha_loss(log_alpha: Tensor, log_prob: Tensor, target_entropy: float) -> Tensor:
+    """E[-log(alpha) * (log pi(a|s) + target_entropy)] (SAC v2 paper, eq. 18, on log alpha)."""
+    return -(log_alpha * (log_prob + target_entropy)).mean()
+
+
+def _with_skill(features: Tensor, skill_onehot: Tensor | None) -> Tensor:
+    return features if skill_onehot is None else torch.cat([features, skill_onehot], -1)
+
+
+# ---------------------------------------------------------------------------------------------
+# The learner
+
+
+class SACLearner:
+    """SAC agent over flat observations (`ObsLayout.flatten`), conditioned on K skills.
+
+    `update` takes a batch dict with obs, action, reward, next_obs, discount and, when
+    n_skills > 0, an integer `skill` column; it returns scalar metrics.
+    """
+
+    def __init__(
+        self, layout: ObsLayout, act_dim: int, n_skills: int, cfg: SACConfig, seed: int
+    ) -> None:
+        self.layout = layout
+        self.act_dim = act_dim
+        self.n_skills = n_skills
+        self.cfg = cfg
+        self.device = torch.device(cfg.device)
+        self.target_entropy = (-float(act_dim) if cfg.target_entropy is None
+                               else cfg.target_entropy)
+        init_seed, update_seed, act_seed = np.random.SeedSequence(seed).generate_state(3)
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(int(init_seed))
+            actor = Actor(layout, act_dim, n_skills, cfg.hidden)
+            critics = [Critic(layout, act_dim, n_skills, cfg.hidden) for _ in range(2)]
+        self._actor = ParamVector({"encoder": actor.encoder, "head": actor.head})
+        self._critics = ParamVector({
+            "encoder1": critics[0].encoder, "head1": critics[0].head,
+            "encoder2": critics[1].encoder, "head2": critics[1].head,
+        })
+        for vec in (self._actor, self._critics):
+            for m in vec.modules.values():
+                m.to(self.device).requires_grad_(False)
+        log_alpha = torch.tensor([math.log(cfg.init_alpha)])
+        theta = torch.cat([self._actor.pack(), self._critics.pack(), log_alpha]).to(self.device)
+        self._theta = theta
+        self._target = theta[self._actor.size:self._actor.size + self._critics.size].clone()
+        self._exp_avg = torch.zeros_like(theta)
+        self._exp_avg_sq = torch.zeros_like(theta)
+        self._step = 0
+        self._update_gen = torch.Generator(self.device).manual_seed(int(update_seed))
+        self._act_gen = torch.Generator(self.device).manual_seed(int(act_seed))
+        self._skill_ids = torch.arange(n_skills, device=self.device)
+        self._actor_params: dict[str, dict[str, Tensor]] | None = None
+        self._update_fn = CompiledOrEager(self._update, cfg.compile)
+
+    @property
+    def compiled(self) -> bool:
+        """Whether updates run compiled (False when eager by config or after a fallback)."""
+        return self._update_fn.compiled
+
+    @property
+    def alpha(self) -> float:
+        """Current entropy temperature."""
+        return float(self._theta[-1].exp())
+
+    # -- acting --------------------------------------------------------------------------------
+
+    def act(
+        self, obs_flat: np.ndarray, skill: int | None, deterministic: bool,
+        rng: np.random.Generator | None = None,
+    ) -> np.ndarray:
+        """Action in [-1, 1]^act_dim for one flat observation, e.g. one environment step.
+
+        Stochastic actions draw their noise from `rng` when given, otherwise from the learner's
+        own seeded generator (part of `state_dict`), so runs repeat exactly.
+        """
+        skills = None if skill is None else np.asarray([skill])
+        return self.act_batch(np.asarray(obs_flat)[None], skills, deterministic, rng)[0]
+
+    def act_batch(
+        self, obs_flat: np.ndarray, skills: Sequence[int] | np.ndarray | None,
+        deterministic: bool, rng: np.random.Generator | None = None,
+    ) -> np.ndarray:
+        """Actions [n, act_dim] for n flat observations [n, obs_dim] (and n skill indices)."""
+        with torch.no_grad():
+            obs = torch.as_tensor(obs_flat, dtype=torch.float32, device=self.device)
+            onehot = self._one_hot(self._skill_tensor(skills, len(obs)))
+            if self._actor_params is None:
+                self._actor_params = self._actor.unflatten(self._theta[:self._actor.size])
+            mean, raw_log_std = self._actor_out(self._actor_params, obs, onehot)
+            if deterministic:
+                return torch.tanh(mean).cpu().numpy()
+            if rng is None:
+                noise = torch.randn(mean.shape, generator=self._act_gen, device=self.device)
+            else:
+                noise = torch.as_tensor(rng.standard_normal(mean.shape), dtype=torch.float32,
+                                        device=self.device)
+            action, _ = squashed_gaussian(mean, raw_log_std, noise, self.cfg.log_std_bounds)
+            return action.cpu().numpy()
+
+    # -- learning ------------------------------------------------------------------------------
+
+    def update(self, batch: Mapping[str, Tensor]) -> dict[str, float]:
+        """One gradient step on actor, critics and temperature, then polyak-average the targets.
+
+        Returns critic_loss, actor_loss, alpha (the temperature used in this step's losses) and
+        entropy (the batch estimate of -log pi).
+        """
+        obs = batch["obs"].to(self.device)
+        noise = torch.randn((2, obs.shape[0], self.act_dim), generator=self._update_gen,
+                            device=self.device)
+        skill = batch["skill"].to(self.device) if self.n_skills else None
+        self._step += 1
+        adam = adam_scalars(self._step, self.cfg.lr, self.cfg.betas).to(self.device)
+        out = self._update_fn(
+            self._theta, self._target, self._exp_avg, self._exp_avg_sq, adam,
+            obs, batch["action"].to(self.device), batch["reward"].to(self.device),
+            batch["next_obs"].to(self.device), batch["discount"].to(self.device), skill, noise,
+        )
+        self._theta, self._target, self._exp_avg, self._exp_avg_sq, metrics = out
+        self._actor_params = None
+        critic, actor, alpha, entropy = metrics.tolist()
+        return {"critic_loss": critic, "actor_loss": actor, "alpha": alpha, "entropy": entropy}
+
+    def _update(
+        self, theta: Tensor, target: Tensor, exp_avg: Tensor, exp_avg_sq: Tensor, adam: Tensor,
+        obs: Tensor, action: Tensor, reward: Tensor, next_obs: Tensor, discount: Tensor,
+        skill: Tensor | None, noise: Tensor,
+    ) -> tuple[Tensor, ...]:
+        """The pure update: new (theta, target, exp_avg, exp_avg_sq) and metrics [4]."""
+        cfg = self.cfg
+        n_actor, n_critic = self._actor.size, self._critics.size
+        theta = theta.detach().requires_grad_(True)
+        actor_p = self._actor.unflatten(theta[:n_actor])
+        critic_p = self._critics.unflatten(theta[n_actor:n_actor + n_critic])
+        log_alpha = theta[-1]
+        alpha = log_alpha.detach().exp()
+        onehot = self._one_hot(skill)
+
+        with torch.no_grad():
+            next_action, next_log_prob = self._sample(actor_p, next_obs, onehot, noise[0])
+            target_p = self._critics.unflatten(target)
+            tq1, tq2 = self._q(target_p, *self._features(target_p, next_obs), next_action, onehot)
+            y = soft_target(reward, discount, tq1, tq2, next_log_prob, alpha, cfg.gamma)
+
+        f1, f2 = self._features(critic_p, obs)
+        q1, q2 = self._q(critic_p, f1, f2, action, onehot)
+        loss_q = critic_loss(q1, q2, y)
+
+        pi_action, log_prob = self._sample(actor_p, obs, onehot, noise[1])
+        frozen = {key: {n: t.detach() for n, t in p.items()} for key, p in critic_p.items()}
+        q1_pi, q2_pi = self._q(frozen, f1.detach(), f2.detach(), pi_action, onehot)
+        loss_pi = actor_loss(log_prob, q1_pi, q2_pi, alpha)
+        loss_alpha = alpha_loss(log_alpha, log_prob.detach(), self.target_entropy)
+
+        grads = torch.autograd.grad(
+            loss_q + loss_pi + loss_alpha, leaves(actor_p) + leaves(critic_p) + [log_alpha])
+        with torch.no_grad():
+            grad = torch.cat([g.reshape(-1) for g in grads])
+            theta, exp_avg, exp_avg_sq = adam_step(
+                theta.detach(), grad, exp_avg, exp_avg_sq, adam, cfg.betas, cfg.eps)
+            target = target.lerp(theta[n_actor:n_actor + n_critic], cfg.tau)
+            metrics = torch.stack([loss_q, loss_pi, alpha, -log_prob.mean()]).detach()
+        return theta, target, exp_avg, exp_avg_sq, metrics
+
+    # -- network pieces ------------------------------------------------------------------------
+
+    def _actor_out(
+        self, params: Mapping[str, Mapping[str, Tensor]], obs: Tensor, onehot: Tensor | None
+    ) -> tuple[Tensor, Tensor]:
+        features = _with_skill(self._actor.call("encoder", params, obs), onehot)
+        mean, raw_log_std = self._actor.call("head", params, features).chunk(2, dim=-1)
+        return mean, raw_log_std
+
+    def _sample(
+        self, params: Mapping[str, Mapping[str, Tensor]], obs: Tensor, onehot: Tensor | None,
+        noise: Tensor,
+    ) -> tuple[Tensor, Tensor]:
+        mean, raw_log_std = self._actor_out(params, obs, onehot)
+        return squashed_gaussian(mean, raw_log_std, noise, self.cfg.log_std_bounds)
+
+    def _features(
+        self, params: Mapping[str, Mapping[str, Tensor]], obs: Tensor
+    ) -> tuple[Tensor, Tensor]:
+        """Both critics' observation encodings (they do not depend on the action, so the actor
+        loss reuses the critic loss's encodings)."""
+        return (self._critics.call("encoder1", params, obs),
+                self._critics.call("encoder2", params, obs))
+
+    def _q(
+        self, params: Mapping[str, Mapping[str, Tensor]], f1: Tensor, f2: Tensor,
+        action: Tensor, onehot: Tensor | None,
+    ) -> tuple[Tensor, Tensor]:
+        q1 = self._critics.call("head1", params, torch.cat([_with_skill(f1, onehot), action], -1))
+        q2 = self._critics.call("head2", params, torch.cat([_with_skill(f2, onehot), action], -1))
+        return q1.squeeze(-1), q2.squeeze(-1)
+
+    def _skill_tensor(self, skills: Sequence[int] | np.ndarray | None, n: int) -> Tensor | None:
+        if (skills is None) != (self.n_skills == 0):
+            raise ValueError(f"this learner has {self.n_skills} skills; got skills={skills!r}")
+        if skills is None:
+            return None
+        t = torch.as_tensor(np.asarray(skills), dtype=torch.int64, device=self.device).reshape(-1)
+        if len(t) != n or bool(((t < 0) | (t >= self.n_skills)).any()):
+            raise ValueError(f"need {n} skill indices in [0, {self.n_skills}), got {skills!r}")
+        return t
+
+    def _one_hot(self, skill: Tensor | None) -> Tensor | None:
+        if skill is None:
+            return None
+        return (skill.reshape(-1, 1) == self._skill_ids).to(torch.float32)
+
+    # -- checkpoints ---------------------------------------------------------------------------
+
+    def state_dict(self) -> dict[str, Any]:
+        """Networks, critic targets, Adam state, log(alpha) and both generators, as copies."""
+        n_actor, n_critic = self._actor.size, self._critics.size
+        return {
+            "actor": self._actor.named(self._theta[:n_actor]),
+            "critics": self._critics.named(self._theta[n_actor:n_actor + n_critic]),
+            "critic_targets": self._critics.named(self._target),
+            "log_alpha": self._theta[-1].clone(),
+            "adam": {"exp_avg": self._exp_avg.clone(), "exp_avg_sq": self._exp_avg_sq.clone(),
+                     "step": self._step},
+            "update_generator": self._update_gen.get_state(),
+            "act_generator": self._act_gen.get_state(),
+        }
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Restore a `state_dict` of a learner with the same layout, action and skill sizes."""
+        theta = torch.cat([
+            self._actor.from_named(state["actor"]), self._critics.from_named(state["critics"]),
+            state["log_alpha"].reshape(1),
+        ]).to(self.device)
+        adam = state["adam"]
+        if adam["exp_avg"].shape != theta.shape:
+            raise ValueError("Adam state does not match the parameter vector")
+        self._theta = theta
+        self._target = self._critics.from_named(state["critic_targets"]).to(self.device)
+        self._exp_avg = adam["exp_avg"].clone().to(self.device)
+        self._exp_avg_sq = adam["exp_avg_sq"].clone().to(self.device)
+        self._step = int(adam["step"])
+        self._update_gen.set_state(state["update_generator"])
+        self._act_gen.set_state(state["act_generator"])
+        self._actor_params = None
