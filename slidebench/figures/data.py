@@ -1,0 +1,275 @@
+"""The data the figures read: the results contract, the expected run grid, the oracle table, compute.
+
+Everything here reads `results/` (never trains, never imports `slidebench.methods`). The one data
+shape is the long DataFrame of `slidebench.results.load(root)`: columns `COLUMNS`, one row per
+evaluation point of one run, a run being identified by `RUN_KEYS`. Runs live in
+`results/<sweep>/<method>/<task>/<variant>/seed<k>/` (eval.csv, status.json, config.yaml).
+
+A run that the expected grid names but the results lack (or hold unfinished) is never silently
+dropped: `check_runs` names it, and `require_complete` raises `MissingRunsError` listing every one,
+or, with `allow_missing=True`, warns with the same list and lets the figure mark it as missing.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+import yaml
+
+COLUMNS = ("sweep", "method", "task", "variant", "seed", "iteration", "average_return", "std_return",
+           "status")
+RUN_KEYS = ("sweep", "method", "task", "variant", "seed")
+
+METHODS = ("slide", "sac", "hrl", "diayn", "dads", "uniform")
+METHOD_LABELS = {"slide": "SLIDE (ours)", "sac": "SAC", "hrl": "HRL", "diayn": "DIAYN", "dads": "DADS",
+                 "uniform": "Uniform"}
+TARGETS = ("PushEnv-A", "PushEnv-B", "PushEnv-C", "TidyEnv-A", "TidyEnv-B", "TidyEnv-C")
+SEEDS = (0, 1, 2, 3, 4)           # the paper: "the evaluation across 5 runs"
+ABLATION_TASK = "PushEnv-A"       # the paper's ablations are all on PushEnv-A
+
+COMPARISON = "comparison"
+ABLATIONS: dict[str, tuple[str, ...]] = {
+    "ablation_terms": ("full", "no_inter_skill_diversity", "no_intra_skill_diversity", "no_feasibility"),
+    "ablation_skills": ("K1", "K4", "K16", "K64", "K256"),
+    "ablation_entropy": ("H1", "H2", "H3", "H4", "H5"),
+}
+SWEEPS = (COMPARISON, *ABLATIONS)
+DEFAULT_VARIANT = "default"
+ORACLE_FILE = "oracle.csv"
+
+
+class MissingRunsError(ValueError):
+    """Runs the expected grid names are absent or unfinished in the results; the message lists them."""
+
+    def __init__(self, missing: Sequence[MissingRun], root: str | Path | None = None) -> None:
+        self.missing = list(missing)
+        where = f" in {root}" if root is not None else ""
+        lines = "\n  ".join(str(m) for m in self.missing)
+        super().__init__(f"{len(self.missing)} expected run(s) missing or unfinished{where}:\n  {lines}\n"
+                         "(run the sweep to completion, or pass --allow-missing to draw them as missing)")
+
+
+@dataclass(frozen=True)
+class MissingRun:
+    """One expected run the results lack: its identity and why (absent, or its status state)."""
+
+    sweep: str
+    method: str
+    task: str
+    variant: str
+    seed: int
+    reason: str
+
+    @property
+    def name(self) -> str:
+        """The run's path under results/: `<sweep>/<method>/<task>/<variant>/seed<k>`."""
+        return f"{self.sweep}/{self.method}/{self.task}/{self.variant}/seed{self.seed}"
+
+    def __str__(self) -> str:
+        return f"{self.name} ({self.reason})"
+
+
+# ---------------------------------------------------------------------------------------------
+# Loading
+
+
+def load_results(root: str | Path) -> pd.DataFrame:
+    """`slidebench.results.load(root)`, checked against the contract's columns.
+
+    The loader is another module's (issue 5); it is imported here, lazily, so that the figures
+    package imports (and its tests run on DataFrame fixtures) before that module exists.
+    """
+    try:
+        from slidebench import results
+    except ImportError as err:  # pragma: no cover - depends on the other issue's progress
+        raise RuntimeError("slidebench.results (the results loader, issue 5) is not available: "
+                           f"{err}") from err
+    frame = results.load(Path(root))
+    return check_columns(frame)
+
+
+def check_columns(frame: pd.DataFrame) -> pd.DataFrame:
+    """The frame itself if it carries every contract column, else a ValueError naming the lacking."""
+    lacking = [c for c in COLUMNS if c not in frame.columns]
+    if lacking:
+        raise ValueError(f"results frame lacks column(s) {', '.join(lacking)}; has "
+                         f"{', '.join(map(str, frame.columns))}")
+    return frame
+
+
+# ---------------------------------------------------------------------------------------------
+# The expected grid
+
+
+def default_grid(sweep: str) -> pd.DataFrame:
+    """The runs a sweep is expected to hold, by the names agreed in the issue (RUN_KEYS columns)."""
+    if sweep == COMPARISON:
+        rows = [(sweep, m, t, DEFAULT_VARIANT, s) for m in METHODS for t in TARGETS for s in SEEDS]
+    elif sweep in ABLATIONS:
+        rows = [(sweep, "slide", ABLATION_TASK, v, s) for v in ABLATIONS[sweep] for s in SEEDS]
+    else:
+        raise ValueError(f"unknown sweep {sweep!r}; known: {', '.join(SWEEPS)}")
+    return pd.DataFrame(rows, columns=list(RUN_KEYS))
+
+
+def _as_list(value: Any) -> list[Any] | None:
+    if value is None:
+        return None
+    if isinstance(value, int) and not isinstance(value, bool):
+        return list(range(value))
+    if isinstance(value, str):
+        return [value]
+    if isinstance(value, Mapping):
+        return list(value)
+    return list(value)
+
+
+def expected_grid(sweep: str, sweeps_dir: str | Path | None = "sweeps") -> pd.DataFrame:
+    """The runs of `sweep`: the default grid, with methods/tasks/seeds/variants taken from
+    `sweeps/<sweep>.yaml` where that file names them.
+
+    The sweep-file format belongs to the sweep runner (issue 5); only top-level `methods`, `tasks`,
+    `seeds` (a list, or a count) and `variants` (a list, or a mapping whose keys are the variant
+    names) are read, and anything else is left to the defaults. This is the one place to adapt if
+    that format settles differently.
+    """
+    grid = default_grid(sweep)
+    path = Path(sweeps_dir) / f"{sweep}.yaml" if sweeps_dir is not None else None
+    if path is None or not path.is_file():
+        return grid
+    spec = yaml.safe_load(path.read_text()) or {}
+    if not isinstance(spec, Mapping):
+        return grid
+    axes = {"method": _as_list(spec.get("methods")), "task": _as_list(spec.get("tasks")),
+            "variant": _as_list(spec.get("variants")), "seed": _as_list(spec.get("seeds"))}
+    if not any(v is not None for v in axes.values()):
+        return grid
+    defaults = {k: list(dict.fromkeys(grid[k])) for k in ("method", "task", "variant", "seed")}
+    values = {k: (v if v is not None and all(isinstance(x, str | int) for x in v) else defaults[k])
+              for k, v in axes.items()}
+    rows = [(sweep, m, t, v, int(s)) for m in values["method"] for t in values["task"]
+            for v in values["variant"] for s in values["seed"]]
+    return pd.DataFrame(rows, columns=list(RUN_KEYS))
+
+
+# ---------------------------------------------------------------------------------------------
+# Completeness
+
+
+def run_table(frame: pd.DataFrame) -> pd.DataFrame:
+    """One row per run present in the results: RUN_KEYS, its status state and its evaluation count."""
+    if frame.empty:
+        return pd.DataFrame(columns=[*RUN_KEYS, "status", "evaluations"])
+    grouped = frame.groupby(list(RUN_KEYS), sort=False, dropna=False)
+    table = grouped.agg(status=("status", "last"), evaluations=("average_return", "count")).reset_index()
+    return table
+
+
+def check_runs(frame: pd.DataFrame, expected: pd.DataFrame) -> list[MissingRun]:
+    """Every expected run the frame lacks, holds unfinished (status other than complete) or holds
+    without a single evaluation, in the expected grid's order."""
+    present = {tuple(r[:5]): (r[5], r[6]) for r in run_table(frame).itertuples(index=False)}
+    missing = []
+    for run in expected[list(RUN_KEYS)].itertuples(index=False):
+        key = (run.sweep, run.method, run.task, run.variant, int(run.seed))
+        found = present.get(key)
+        if found is None:
+            reason = "no results"
+        elif found[0] != "complete":
+            reason = f"status {found[0]!r}"
+        elif found[1] == 0:
+            reason = "no evaluations"
+        else:
+            continue
+        missing.append(MissingRun(*key, reason=reason))
+    return missing
+
+
+def complete_runs(frame: pd.DataFrame, expected: pd.DataFrame, *, allow_missing: bool = False,
+                  root: str | Path | None = None) -> tuple[pd.DataFrame, list[MissingRun]]:
+    """The frame's rows of the expected runs that are complete, and the list of missing ones.
+
+    A missing run raises MissingRunsError naming it; with `allow_missing` it is only warned about
+    (the same list), and the caller draws it as missing.
+    """
+    missing = check_runs(frame, expected)
+    if missing and not allow_missing:
+        raise MissingRunsError(missing, root)
+    if missing:
+        warnings.warn(str(MissingRunsError(missing, root)).split("\n(")[0], stacklevel=2)
+    keys = expected[list(RUN_KEYS)].copy()
+    keys["seed"] = keys["seed"].astype(int)
+    rows = frame.copy()
+    rows["seed"] = rows["seed"].astype(int)
+    rows = rows.merge(keys, on=list(RUN_KEYS), how="inner")
+    bad = {(m.sweep, m.method, m.task, m.variant, m.seed) for m in missing}
+    if bad:
+        rows = rows[[tuple(r) not in bad for r in rows[list(RUN_KEYS)].itertuples(index=False)]]
+    return rows.reset_index(drop=True), missing
+
+
+def missing_summary(missing: Iterable[MissingRun]) -> dict[tuple[str, str, str], list[int]]:
+    """Missing seeds grouped by (method, task, variant): how the figures annotate what is absent."""
+    out: dict[tuple[str, str, str], list[int]] = {}
+    for m in missing:
+        out.setdefault((m.method, m.task, m.variant), []).append(m.seed)
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Oracle table and compute
+
+
+def read_oracle(root: str | Path) -> pd.DataFrame | None:
+    """results/oracle.csv (task, episodes, seed, oracle_return, oracle_std, random_return, random_std)
+    indexed by task, or None when it has not been computed (`python -m slidebench.figures oracle`)."""
+    path = Path(root) / ORACLE_FILE
+    if not path.is_file():
+        return None
+    return pd.read_csv(path).set_index("task")
+
+
+def require_oracle(root: str | Path) -> pd.DataFrame:
+    """The oracle table, or a clear error saying how to compute it."""
+    table = read_oracle(root)
+    if table is None:
+        raise FileNotFoundError(f"{Path(root) / ORACLE_FILE} is missing: compute it with "
+                                f"`python -m slidebench.figures oracle --results {root}`")
+    return table
+
+
+def compute_used(root: str | Path) -> pd.DataFrame:
+    """Per sweep: runs by state, the summed `seconds` of complete runs' status.json, and the budgets
+    of their config.yaml (one row per distinct budget), read from the run directories directly
+    (the loaded frame carries neither)."""
+    rows = []
+    root = Path(root)
+    for status_path in sorted(root.glob("*/*/*/*/seed*/status.json")):
+        run_dir = status_path.parent
+        sweep = run_dir.relative_to(root).parts[0]
+        try:
+            status = json.loads(status_path.read_text())
+        except (OSError, json.JSONDecodeError):
+            status = {"state": "unreadable"}
+        budget: Mapping[str, Any] = {}
+        config_path = run_dir / "config.yaml"
+        if config_path.is_file():
+            config = yaml.safe_load(config_path.read_text()) or {}
+            budget = config.get("budget") or {}
+        rows.append({"sweep": sweep, "state": status.get("state", "unknown"),
+                     "seconds": float(status.get("seconds") or 0.0),
+                     "budget": json.dumps(dict(budget), sort_keys=True)})
+    columns = ["sweep", "budget", "runs", "complete", "seconds"]
+    if not rows:
+        return pd.DataFrame(columns=columns)
+    table = pd.DataFrame(rows)
+    table["complete"] = table["state"] == "complete"
+    out = table.groupby(["sweep", "budget"], sort=True).agg(
+        runs=("state", "size"), complete=("complete", "sum"), seconds=("seconds", "sum")).reset_index()
+    return out[columns]

@@ -1,0 +1,103 @@
+"""Fig. 6 of the paper: average return vs. iterations on each target task, six methods.
+
+One panel per target (PushEnv-A/B/C, TidyEnv-A/B/C), one curve per method: the mean over seeds of
+the evaluation `average_return`, with a ±1 standard deviation shade over seeds (the paper's
+"curves indicate the average return and the shades indicate the standard deviations"), and the
+scripted oracle's mean return as a dashed reference line. Reads the `comparison` sweep.
+Output: paper/fig6.png and paper/fig6.pdf.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+
+import pandas as pd
+import seaborn as sns
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.ticker import FuncFormatter
+
+from slidebench.figures import data
+from slidebench.figures.data import COMPARISON, MissingRun
+from slidebench.figures.plotting import ORACLE_STYLE, method_label, palette, parser, save
+
+NAME = "fig6"
+
+
+def kilo(value: float, _pos: int = 0) -> str:
+    """Axis ticks in thousands of iterations: 20000 -> '20k'."""
+    return f"{value / 1000:g}k" if value else "0"
+
+
+def missing_note(missing: Sequence[MissingRun], task: str) -> str:
+    """The panel's note naming the seeds each method lacks on `task` ('' when none)."""
+    parts = [f"{method_label(m)}: seed {', '.join(map(str, seeds))}"
+             for (m, t, _v), seeds in data.missing_summary(missing).items() if t == task]
+    return "missing " + "; ".join(parts) if parts else ""
+
+
+def draw(frame: pd.DataFrame, oracle: pd.DataFrame | None, out: str | Path, *,
+         expected: pd.DataFrame | None = None, allow_missing: bool = False,
+         root: str | Path | None = None) -> list[Path]:
+    """Fig. 6 from the long results frame (and the oracle table, indexed by task); returns the paths.
+
+    Raises MissingRunsError naming every expected run that is absent or unfinished, unless
+    `allow_missing`, in which case each panel notes what it lacks."""
+    expected = data.default_grid(COMPARISON) if expected is None else expected
+    rows, missing = data.complete_runs(frame[frame["sweep"] == COMPARISON], expected,
+                                       allow_missing=allow_missing, root=root)
+    if oracle is None:
+        if not allow_missing:
+            raise FileNotFoundError("no oracle table (results/oracle.csv): run "
+                                    "`python -m slidebench.figures oracle` first")
+        warnings.warn("no oracle table: Fig. 6 drawn without the oracle reference", stacklevel=2)
+    tasks = list(dict.fromkeys(expected["task"]))
+    methods = list(dict.fromkeys(expected["method"]))
+    colours = palette()
+    ncols = min(3, len(tasks))
+    nrows = math.ceil(len(tasks) / ncols)
+    fig = Figure(figsize=(4.2 * ncols, 3.3 * nrows + 0.6), layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False)
+    for ax in axes.flat[len(tasks):]:
+        ax.set_visible(False)
+    for ax, task in zip(axes.flat, tasks, strict=False):
+        sub = rows[rows["task"] == task]
+        if sub.empty:
+            ax.text(0.5, 0.5, "no complete runs", ha="center", va="center", transform=ax.transAxes,
+                    color="firebrick")
+        else:
+            present = [m for m in methods if m in set(sub["method"])]
+            sns.lineplot(data=sub, x="iteration", y="average_return", hue="method", hue_order=present,
+                         palette={m: colours.get(m, "grey") for m in present}, errorbar="sd",
+                         ax=ax, legend=False, linewidth=1.4)
+        if oracle is not None and task in oracle.index:
+            ax.axhline(float(oracle.loc[task, "oracle_return"]), **ORACLE_STYLE)
+        note = missing_note(missing, task)
+        if note:
+            ax.text(0.02, 0.98, note, ha="left", va="top", fontsize=6.5, color="firebrick",
+                    transform=ax.transAxes, wrap=True)
+        ax.set_title(task)
+        ax.set_xlabel("iterations")
+        ax.set_ylabel("average return")
+        ax.xaxis.set_major_formatter(FuncFormatter(kilo))
+        ax.grid(alpha=0.3)
+    handles = [Line2D([], [], color=colours.get(m, "grey"), linewidth=2, label=method_label(m))
+               for m in methods]
+    if oracle is not None:
+        handles.append(Line2D([], [], label="oracle (scripted)", **ORACLE_STYLE))
+    fig.legend(handles=handles, loc="outside lower center", ncol=len(handles), frameon=False)
+    return save(fig, out, NAME)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """`python -m slidebench.figures fig6 [--results R] [--out O] [--allow-missing]`."""
+    args = parser(__doc__.splitlines()[0]).parse_args(argv)
+    frame = data.load_results(args.results)
+    paths = draw(frame, data.read_oracle(args.results), args.out,
+                 expected=data.expected_grid(COMPARISON, args.sweeps),
+                 allow_missing=args.allow_missing, root=args.results)
+    print("wrote " + ", ".join(map(str, paths)))
+    return 0

@@ -1,0 +1,83 @@
+"""The scripted oracle's reference return per target, cached in results/oracle.csv.
+
+`python -m slidebench.figures oracle [--results results/] [--episodes 50] [--seed 0]` rolls out
+`slidebench.oracle(env)` (a scripted policy that reads the true task parameters: a rollout, not
+training) and, for scale, a uniform-random policy, on `slidebench.make_env(target, seed=...)`,
+then writes one row per target. Every figure reads that file thereafter, so figures read
+results/ only. 50 episodes is the paper's evaluation size.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from slidebench.figures.data import ORACLE_FILE, TARGETS
+
+EPISODES = 50
+ORACLE_COLUMNS = ("task", "episodes", "seed", "oracle_return", "oracle_std", "random_return", "random_std")
+
+
+def episode_return(env: object, policy: Callable[[object], np.ndarray]) -> float:
+    """Undiscounted return of one episode of `policy` (timestep -> action) in a dm_env env."""
+    timestep = env.reset()  # type: ignore[attr-defined]
+    total = 0.0
+    while not timestep.last():
+        timestep = env.step(policy(timestep))  # type: ignore[attr-defined]
+        total += float(timestep.reward)
+    return total
+
+
+def _uniform_policy(spec: object, rng: np.random.Generator) -> Callable[[object], np.ndarray]:
+    low, high = spec.minimum, spec.maximum  # type: ignore[attr-defined]
+    return lambda _timestep: rng.uniform(low, high)
+
+
+def rollout(tasks: Sequence[str] = TARGETS, episodes: int = EPISODES, seed: int = 0) -> pd.DataFrame:
+    """Oracle and random-policy mean/std returns over `episodes` episodes per target."""
+    from slidebench import make_env, oracle  # the envs (MuJoCo) only when this command runs
+
+    rows = []
+    for task in tasks:
+        env = make_env(task, seed=seed)
+        policy = oracle(env)
+        ours = [episode_return(env, policy) for _ in range(episodes)]
+        rand_env = make_env(task, seed=seed)
+        uniform = _uniform_policy(rand_env.action_spec(), np.random.default_rng(seed))
+        rand = [episode_return(rand_env, uniform) for _ in range(episodes)]
+        rows.append({"task": task, "episodes": episodes, "seed": seed,
+                     "oracle_return": float(np.mean(ours)), "oracle_std": float(np.std(ours)),
+                     "random_return": float(np.mean(rand)), "random_std": float(np.std(rand))})
+    return pd.DataFrame(rows, columns=list(ORACLE_COLUMNS))
+
+
+def write(table: pd.DataFrame, root: str | Path) -> Path:
+    """results/oracle.csv, written whole (a temporary file renamed over it)."""
+    path = Path(root) / ORACLE_FILE
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".csv.tmp")
+    table.to_csv(tmp, index=False, float_format="%.6g")
+    tmp.replace(path)
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Compute (or refresh) results/oracle.csv."""
+    import argparse
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--results", type=Path, default=Path("results"))
+    p.add_argument("--episodes", type=int, default=EPISODES)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--tasks", nargs="*", default=list(TARGETS))
+    args = p.parse_args(argv)
+    start = time.perf_counter()
+    table = rollout(args.tasks, args.episodes, args.seed)
+    path = write(table, args.results)
+    print(table.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+    print(f"wrote {path} ({time.perf_counter() - start:.0f} s)")
+    return 0

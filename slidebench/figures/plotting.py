@@ -1,0 +1,56 @@
+"""Shared plotting pieces: the command-line options every figure takes, one palette, PNG+PDF output.
+
+Figures are built on `matplotlib.figure.Figure` objects (never pyplot's global state), so drawing
+works headless and in tests without choosing a backend.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+
+import seaborn as sns
+from matplotlib.figure import Figure
+
+from slidebench.figures.data import METHOD_LABELS, METHODS
+
+FORMATS = ("png", "pdf")
+DPI = 200
+ORACLE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.2}
+
+
+def palette() -> dict[str, tuple[float, float, float]]:
+    """One colour per method, the same in every figure (SLIDE first, in seaborn's deep palette)."""
+    colours = sns.color_palette("deep", len(METHODS))
+    return dict(zip(METHODS, colours, strict=True))
+
+
+def method_label(method: str) -> str:
+    """The name a method carries in legends and tables."""
+    return METHOD_LABELS.get(method, method)
+
+
+def save(fig: Figure, out: str | Path, name: str, formats: Sequence[str] = FORMATS) -> list[Path]:
+    """Write `fig` as out/name.<fmt> for each format; return the paths."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for fmt in formats:
+        path = out / f"{name}.{fmt}"
+        fig.savefig(path, dpi=DPI, bbox_inches="tight")
+        paths.append(path)
+    return paths
+
+
+def parser(description: str) -> argparse.ArgumentParser:
+    """The options every figure command shares."""
+    p = argparse.ArgumentParser(description=description)
+    p.add_argument("--results", type=Path, default=Path("results"),
+                   help="results root (default: results/)")
+    p.add_argument("--out", type=Path, default=Path("paper"), help="output folder (default: paper/)")
+    p.add_argument("--sweeps", type=Path, default=Path("sweeps"),
+                   help="sweep files that define the expected runs (default: sweeps/)")
+    p.add_argument("--allow-missing", action="store_true",
+                   help="draw missing or unfinished runs as missing (with a warning) instead of failing")
+    return p
