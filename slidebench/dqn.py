@@ -22,7 +22,14 @@ import torch.nn.functional as F
 from torch import nn
 
 from slidebench.nets import ObjectCentricEncoder, ObsLayout, mlp
-from slidebench.sac import CompiledOrEager, ParamVector, adam_scalars, adam_step, leaves
+from slidebench.sac import (
+    CompiledOrEager,
+    Params,
+    ParamVector,
+    adam_scalars,
+    adam_step,
+    leaves,
+)
 
 Tensor = torch.Tensor
 
@@ -117,7 +124,7 @@ class DQNLearner:
         self._exp_avg_sq = torch.zeros_like(self._theta)
         self._step = 0
         self.act_steps = 0  # calls to `act` on the epsilon schedule
-        self._params: dict[str, dict[str, Tensor]] | None = None
+        self._net_loaded = False  # whether the modules hold the current parameters
         self._update_fn = CompiledOrEager(self._update, cfg.compile)
 
     @property
@@ -135,10 +142,11 @@ class DQNLearner:
     def q_values(self, obs_flat: np.ndarray) -> np.ndarray:
         """Q values [n_actions] for one flat observation, or [n, n_actions] for n of them."""
         obs = torch.as_tensor(np.asarray(obs_flat), dtype=torch.float32, device=self.device)
+        if not self._net_loaded:
+            self._net.load_into_modules(self._theta)
+            self._net_loaded = True
         with torch.no_grad():
-            if self._params is None:
-                self._params = self._net.unflatten(self._theta)
-            q = self._q(self._params, obs.reshape(-1, self.layout.flat_dim))
+            q = self._q(None, obs.reshape(-1, self.layout.flat_dim))
         return q.reshape(*obs.shape[:-1], self.n_actions).cpu().numpy()
 
     def act(self, obs_flat: np.ndarray, epsilon: float | None, rng: np.random.Generator) -> int:
@@ -168,7 +176,7 @@ class DQNLearner:
             batch["next_obs"].to(self.device), batch["discount"].to(self.device),
         )
         self._theta, self._target, self._exp_avg, self._exp_avg_sq, metrics = out
-        self._params = None
+        self._net_loaded = False
         loss, q_mean = metrics.tolist()
         return {"loss": loss, "q_mean": q_mean}
 
@@ -194,7 +202,7 @@ class DQNLearner:
             metrics = torch.stack([loss, q_taken.mean()]).detach()
         return theta, target, exp_avg, exp_avg_sq, metrics
 
-    def _q(self, params: Mapping[str, Mapping[str, Tensor]], obs: Tensor) -> Tensor:
+    def _q(self, params: Params | None, obs: Tensor) -> Tensor:
         return self._net.call("head", params, self._net.call("encoder", params, obs))
 
     def state_dict(self) -> dict[str, Any]:
@@ -219,4 +227,4 @@ class DQNLearner:
         self._exp_avg_sq = adam["exp_avg_sq"].clone().to(self.device)
         self._step = int(adam["step"])
         self.act_steps = int(state["act_steps"])
-        self._params = None
+        self._net_loaded = False

@@ -36,6 +36,8 @@ from torch.func import functional_call
 from slidebench.nets import ObjectCentricEncoder, ObsLayout, mlp
 
 Tensor = torch.Tensor
+Params = Mapping[str, Mapping[str, Tensor]]
+"""Per module of a `ParamVector`, its parameters by name."""
 _INDUCTOR_CACHE = Path(__file__).resolve().parents[1] / ".cache" / "inductor"
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 
@@ -125,9 +127,19 @@ class ParamVector:
         """Per module, its parameters as views into `flat`."""
         return {key: spec.views(flat[self.starts[key]:]) for key, spec in self.specs.items()}
 
-    def call(self, key: str, params: Mapping[str, Mapping[str, Tensor]], *args: Tensor) -> Tensor:
-        """Evaluate module `key` with the given (unflattened) parameters."""
-        return functional_call(self.modules[key], dict(params[key]), args)
+    def call(self, key: str, params: Params | None, *args: Tensor) -> Tensor:
+        """Evaluate module `key` with the given (unflattened) parameters, or with the module's
+        own ones (see `load_into_modules`) when `params` is None."""
+        if params is None:
+            return self.modules[key](*args)
+        return functional_call(self.modules[key], dict(params[key]), args, tie_weights=False)
+
+    def load_into_modules(self, flat: Tensor) -> None:
+        """Copy `flat` into the modules' own parameters, for plain module calls when acting (a
+        fraction of the cost of `functional_call` for a single observation)."""
+        own = [p for m in self.modules.values() for p in m.parameters()]
+        with torch.no_grad():
+            torch._foreach_copy_(own, leaves(self.unflatten(flat)))
 
     def named(self, flat: Tensor) -> dict[str, Tensor]:
         """`{"module.param": tensor}` copies, the readable form used in checkpoints."""
@@ -142,7 +154,7 @@ class ParamVector:
         return torch.cat([named[k].reshape(-1) for k in keys])
 
 
-def leaves(params: Mapping[str, Mapping[str, Tensor]]) -> list[Tensor]:
+def leaves(params: Params) -> list[Tensor]:
     """All parameter views of `ParamVector.unflatten`, in flat-vector order."""
     return [t for module in params.values() for t in module.values()]
 
@@ -332,7 +344,7 @@ class SACLearner:
         self._update_gen = torch.Generator(self.device).manual_seed(int(update_seed))
         self._act_gen = torch.Generator(self.device).manual_seed(int(act_seed))
         self._skill_ids = torch.arange(n_skills, device=self.device)
-        self._actor_params: dict[str, dict[str, Tensor]] | None = None
+        self._actor_loaded = False  # whether the actor modules hold the current parameters
         self._update_fn = CompiledOrEager(self._update, cfg.compile)
 
     @property
@@ -367,9 +379,10 @@ class SACLearner:
         with torch.no_grad():
             obs = torch.as_tensor(obs_flat, dtype=torch.float32, device=self.device)
             onehot = self._one_hot(self._skill_tensor(skills, len(obs)))
-            if self._actor_params is None:
-                self._actor_params = self._actor.unflatten(self._theta[:self._actor.size])
-            mean, raw_log_std = self._actor_out(self._actor_params, obs, onehot)
+            if not self._actor_loaded:
+                self._actor.load_into_modules(self._theta[:self._actor.size])
+                self._actor_loaded = True
+            mean, raw_log_std = self._actor_out(None, obs, onehot)
             if deterministic:
                 return torch.tanh(mean).cpu().numpy()
             if rng is None:
@@ -400,7 +413,7 @@ class SACLearner:
             batch["next_obs"].to(self.device), batch["discount"].to(self.device), skill, noise,
         )
         self._theta, self._target, self._exp_avg, self._exp_avg_sq, metrics = out
-        self._actor_params = None
+        self._actor_loaded = False
         critic, actor, alpha, entropy = metrics.tolist()
         return {"critic_loss": critic, "actor_loss": actor, "alpha": alpha, "entropy": entropy}
 
@@ -448,21 +461,21 @@ class SACLearner:
     # -- network pieces ------------------------------------------------------------------------
 
     def _actor_out(
-        self, params: Mapping[str, Mapping[str, Tensor]], obs: Tensor, onehot: Tensor | None
+        self, params: Params | None, obs: Tensor, onehot: Tensor | None
     ) -> tuple[Tensor, Tensor]:
         features = _with_skill(self._actor.call("encoder", params, obs), onehot)
         mean, raw_log_std = self._actor.call("head", params, features).chunk(2, dim=-1)
         return mean, raw_log_std
 
     def _sample(
-        self, params: Mapping[str, Mapping[str, Tensor]], obs: Tensor, onehot: Tensor | None,
+        self, params: Params, obs: Tensor, onehot: Tensor | None,
         noise: Tensor,
     ) -> tuple[Tensor, Tensor]:
         mean, raw_log_std = self._actor_out(params, obs, onehot)
         return squashed_gaussian(mean, raw_log_std, noise, self.cfg.log_std_bounds)
 
     def _features(
-        self, params: Mapping[str, Mapping[str, Tensor]], obs: Tensor
+        self, params: Params, obs: Tensor
     ) -> tuple[Tensor, Tensor]:
         """Both critics' observation encodings (they do not depend on the action, so the actor
         loss reuses the critic loss's encodings)."""
@@ -470,7 +483,7 @@ class SACLearner:
                 self._critics.call("encoder2", params, obs))
 
     def _q(
-        self, params: Mapping[str, Mapping[str, Tensor]], f1: Tensor, f2: Tensor,
+        self, params: Params, f1: Tensor, f2: Tensor,
         action: Tensor, onehot: Tensor | None,
     ) -> tuple[Tensor, Tensor]:
         q1 = self._critics.call("head1", params, torch.cat([_with_skill(f1, onehot), action], -1))
@@ -524,4 +537,4 @@ class SACLearner:
         self._step = int(adam["step"])
         self._update_gen.set_state(state["update_generator"])
         self._act_gen.set_state(state["act_generator"])
-        self._actor_params = None
+        self._actor_loaded = False

@@ -1,0 +1,249 @@
+"""SAC: learns reaches (plain and skill-conditioned), repeats exactly, resumes exactly, compiles."""
+
+from __future__ import annotations
+
+import copy
+import io
+import shutil
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+import torch
+
+from slidebench.nets import ObsLayout
+from slidebench.replay import ReplayBuffer
+from slidebench.sac import SACConfig, SACLearner, adam_scalars, adam_step, squashed_gaussian
+
+LAYOUT = ObsLayout(gripper_dim=3, n_slots=1, object_dim=2)
+GOALS = np.array([[0.5, -0.5, 0.3], [-0.5, 0.5, -0.3]], np.float32)
+HORIZON = 15
+# Small nets, small batches and a higher learning rate keep the learning tests at ~10 s each.
+FAST = SACConfig(hidden=32, batch_size=64, lr=1e-3)
+
+
+class PointReach:
+    """A point gripper in [-1, 1]^3 moved 0.15 per unit action; reward -distance to the goal of
+    the current skill (the observation does not show the goal: the skill index must)."""
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self.rng = rng
+        self.pos = np.zeros(3, np.float32)
+        self.goal = GOALS[0]
+        self.t = 0
+
+    def reset(self, skill: int = 0) -> np.ndarray:
+        self.goal = GOALS[skill]
+        self.pos = self.rng.uniform(-0.3, 0.3, 3).astype(np.float32)
+        self.t = 0
+        return self.obs()
+
+    def obs(self) -> np.ndarray:
+        return LAYOUT.flatten({"gripper": self.pos, "objects": np.zeros((1, 2)),
+                               "object_mask": np.zeros(1)})
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool]:
+        self.pos = np.clip(self.pos + 0.15 * np.clip(action, -1, 1), -1, 1).astype(np.float32)
+        self.t += 1
+        return self.obs(), -float(np.linalg.norm(self.pos - self.goal)), self.t >= HORIZON
+
+
+def _train(learner: SACLearner, env_steps: int, seed: int = 0, random_steps: int = 300) -> None:
+    """Uniform random actions first, then the stochastic policy with one update per step."""
+    k = learner.n_skills
+    rng = np.random.default_rng(seed)
+    env = PointReach(rng)
+    replay = ReplayBuffer(env_steps, LAYOUT.flat_dim, 3, {"skill": 1} if k else {})
+    skill = 0
+    obs = env.reset(skill)
+    for step in range(env_steps):
+        if step < random_steps:
+            action = rng.uniform(-1, 1, 3)
+        else:
+            action = learner.act(obs, skill if k else None, deterministic=False)
+        next_obs, reward, truncated = env.step(action)
+        # Time-limit truncation is not termination: the transition keeps bootstrapping.
+        replay.add(obs, action, reward, next_obs, terminated=False, **({"skill": skill} if k else {}))
+        obs = next_obs
+        if truncated:
+            skill = int(rng.integers(k)) if k else 0
+            obs = env.reset(skill)
+        if step >= random_steps:
+            learner.update(replay.sample(learner.cfg.batch_size, rng))
+
+
+def _evaluate(policy: Callable[[np.ndarray], np.ndarray], skill: int, episodes: int = 10
+              ) -> tuple[float, float]:
+    """Mean return and mean final distance to the skill's goal, from fixed start states."""
+    env = PointReach(np.random.default_rng(123))
+    returns, distances = [], []
+    for _ in range(episodes):
+        obs, total, done = env.reset(skill), 0.0, False
+        while not done:
+            obs, reward, done = env.step(policy(obs))
+            total += reward
+        returns.append(total)
+        distances.append(float(np.linalg.norm(env.pos - env.goal)))
+    return float(np.mean(returns)), float(np.mean(distances))
+
+
+def _random_return(skill: int) -> float:
+    rng = np.random.default_rng(7)
+    return _evaluate(lambda _: rng.uniform(-1, 1, 3), skill)[0]
+
+
+def test_sac_learns_a_reach() -> None:
+    learner = SACLearner(LAYOUT, act_dim=3, n_skills=0, cfg=FAST, seed=0)
+    _train(learner, env_steps=1500)
+    learned, distance = _evaluate(lambda o: learner.act(o, None, deterministic=True), 0)
+    random = _random_return(0)  # about -13; reaching the goal quickly gives about -3
+    assert learned > 0.5 * random, (learned, random)
+    assert distance < 0.25
+
+
+def test_skill_conditioned_sac_learns_two_reaches() -> None:
+    learner = SACLearner(LAYOUT, act_dim=3, n_skills=2, cfg=FAST, seed=0)
+    _train(learner, env_steps=2000)
+    for skill in (0, 1):
+        learned, distance = _evaluate(lambda o, s=skill: learner.act(o, s, True), skill)
+        other_goal = GOALS[1 - skill]
+        final = _final_position(learner, skill)
+        assert learned > 0.5 * _random_return(skill), (skill, learned)
+        assert distance < 0.3, (skill, distance)
+        assert np.linalg.norm(final - GOALS[skill]) < np.linalg.norm(final - other_goal)
+
+
+def _final_position(learner: SACLearner, skill: int) -> np.ndarray:
+    env = PointReach(np.random.default_rng(5))
+    obs, done = env.reset(skill), False
+    while not done:
+        obs, _, done = env.step(learner.act(obs, skill, deterministic=True))
+    return env.pos
+
+
+def _batches(n: int, k: int, seed: int = 0) -> list[dict[str, torch.Tensor]]:
+    """n random replay batches of the test layout (with a skill column when k > 0)."""
+    rng = np.random.default_rng(seed)
+    replay = ReplayBuffer(256, LAYOUT.flat_dim, 3, {"skill": 1} if k else {})
+    size = 256
+    replay.add_batch(rng.standard_normal((size, LAYOUT.flat_dim)), rng.uniform(-1, 1, (size, 3)),
+                     rng.standard_normal(size), rng.standard_normal((size, LAYOUT.flat_dim)),
+                     rng.random(size) < 0.1, **({"skill": rng.integers(k, size=size)} if k else {}))
+    return [replay.sample(FAST.batch_size, rng) for _ in range(n)]
+
+
+def _assert_same_state(a: dict, b: dict) -> None:
+    for key in ("actor", "critics", "critic_targets"):
+        for name in a[key]:
+            assert torch.equal(a[key][name], b[key][name]), (key, name)
+    assert torch.equal(a["log_alpha"], b["log_alpha"])
+    assert torch.equal(a["adam"]["exp_avg_sq"], b["adam"]["exp_avg_sq"])
+    assert a["adam"]["step"] == b["adam"]["step"]
+
+
+def test_equal_seeds_give_identical_updates_and_actions() -> None:
+    batches = _batches(4, k=3)
+    a, b = (SACLearner(LAYOUT, 3, 3, FAST, seed=11) for _ in range(2))
+    for batch in batches:
+        assert a.update(batch) == b.update(batch)
+    _assert_same_state(a.state_dict(), b.state_dict())
+    obs = batches[0]["obs"][0].numpy()
+    np.testing.assert_array_equal(a.act(obs, 1, deterministic=False),
+                                  b.act(obs, 1, deterministic=False))
+    other = SACLearner(LAYOUT, 3, 3, FAST, seed=12)
+    assert not torch.equal(other.state_dict()["actor"]["head.0.weight"],
+                           a.state_dict()["actor"]["head.0.weight"])
+
+
+def test_state_dict_round_trip_resumes_bit_identically() -> None:
+    batches = _batches(6, k=2)
+    uninterrupted = SACLearner(LAYOUT, 3, 2, FAST, seed=3)
+    first = SACLearner(LAYOUT, 3, 2, FAST, seed=3)
+    for batch in batches[:3]:
+        uninterrupted.update(batch)
+        first.update(batch)
+    obs = batches[0]["obs"][:4].numpy()
+    uninterrupted.act_batch(obs, [0, 1, 0, 1], deterministic=False)
+    first.act_batch(obs, [0, 1, 0, 1], deterministic=False)
+    saved = io.BytesIO()
+    torch.save(first.state_dict(), saved)
+    saved.seek(0)
+    resumed = SACLearner(LAYOUT, 3, 2, FAST, seed=999)  # different seed: everything is restored
+    resumed.load_state_dict(torch.load(saved, weights_only=False))
+    for batch in batches[3:]:
+        assert uninterrupted.update(batch) == resumed.update(batch)
+    _assert_same_state(uninterrupted.state_dict(), resumed.state_dict())
+    np.testing.assert_array_equal(uninterrupted.act_batch(obs, [1, 1, 0, 0], False),
+                                  resumed.act_batch(obs, [1, 1, 0, 0], False))
+
+
+def test_adam_step_matches_torch_optim_adam() -> None:
+    gen = torch.Generator().manual_seed(0)
+    theta = torch.randn(50, generator=gen)
+    param = torch.nn.Parameter(theta.clone())
+    optim = torch.optim.Adam([param], lr=3e-4, betas=(0.9, 0.999), eps=1e-8)
+    m, v = torch.zeros(50), torch.zeros(50)
+    for step in range(1, 6):
+        grad = torch.randn(50, generator=gen)
+        param.grad = grad.clone()
+        optim.step()
+        theta, m, v = adam_step(theta, grad, m, v, adam_scalars(step, 3e-4, (0.9, 0.999)),
+                                (0.9, 0.999), 1e-8)
+    torch.testing.assert_close(theta, param.detach(), rtol=0, atol=1e-7)
+
+
+def test_squashed_gaussian_log_prob_matches_torch_distributions() -> None:
+    gen = torch.Generator().manual_seed(0)
+    mean, raw = torch.randn(64, 3, generator=gen), torch.randn(64, 3, generator=gen)
+    noise = torch.randn(64, 3, generator=gen)
+    action, log_prob = squashed_gaussian(mean, raw, noise, (-5.0, 2.0))
+    log_std = -5.0 + 3.5 * (torch.tanh(raw) + 1)
+    dist = torch.distributions.TransformedDistribution(
+        torch.distributions.Normal(mean, log_std.exp()),
+        torch.distributions.TanhTransform(cache_size=1))
+    u = mean + log_std.exp() * noise
+    expected = dist.log_prob(dist.transforms[0](u)).sum(-1)  # cached: exact inverse
+    assert action.abs().max() <= 1.0
+    torch.testing.assert_close(log_prob, expected, rtol=1e-4, atol=1e-4)
+
+
+def test_acting_checks_the_skill_argument() -> None:
+    obs = np.zeros(LAYOUT.flat_dim, np.float32)
+    plain = SACLearner(LAYOUT, 3, 0, FAST, seed=0)
+    skilled = SACLearner(LAYOUT, 3, 2, FAST, seed=0)
+    action = plain.act(obs, None, deterministic=False)
+    assert action.shape == (3,) and np.all(np.abs(action) <= 1)
+    with pytest.raises(ValueError):
+        plain.act(obs, 0, deterministic=True)
+    with pytest.raises(ValueError):
+        skilled.act(obs, None, deterministic=True)
+    with pytest.raises(ValueError):
+        skilled.act(obs, 2, deterministic=True)
+    rng_actions = [skilled.act(obs, 1, False, np.random.default_rng(4)) for _ in range(2)]
+    np.testing.assert_array_equal(*rng_actions)  # noise from the given generator
+
+
+@pytest.mark.skipif(shutil.which("g++") is None and shutil.which("c++") is None,
+                    reason="torch.compile's C++ backend needs a C++ compiler")
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")
+def test_compiled_update_matches_eager() -> None:
+    """One compiled update (~30 s to compile cold, ~5 s from .cache/inductor) equals eager."""
+    layout = ObsLayout(gripper_dim=3, n_slots=3, object_dim=8)  # the PushEnv layout
+    cfg = SACConfig(hidden=64, batch_size=128)
+    eager = SACLearner(layout, 3, 2, cfg, seed=5)
+    compiled = SACLearner(layout, 3, 2, SACConfig(hidden=64, batch_size=128, compile=True), seed=5)
+    rng = np.random.default_rng(0)
+    batch = {"obs": torch.randn(128, layout.flat_dim), "action": torch.rand(128, 3) * 2 - 1,
+             "reward": torch.randn(128), "next_obs": torch.randn(128, layout.flat_dim),
+             "discount": torch.ones(128), "skill": torch.from_numpy(rng.integers(2, size=128))}
+    metrics_c = compiled.update(copy.deepcopy(batch))
+    if not compiled.compiled:
+        pytest.skip("torch.compile is unavailable here (the learner fell back to eager)")
+    metrics_e = eager.update(batch)
+    for key in metrics_e:
+        assert metrics_c[key] == pytest.approx(metrics_e[key], rel=1e-5, abs=1e-6)
+    a, b = compiled.state_dict(), eager.state_dict()
+    for key in ("actor", "critics", "critic_targets"):
+        for name in a[key]:
+            torch.testing.assert_close(a[key][name], b[key][name], rtol=0, atol=1e-6)
+    torch.testing.assert_close(a["log_alpha"], b["log_alpha"], rtol=0, atol=1e-6)
