@@ -42,7 +42,7 @@ class SkillHierarchy:
         self.batch_size = dqn.batch_size
         self.high = DQNLearner(info.layout, n_skills, dqn, seed)
         obs_dim = info.layout.flat_dim
-        self.high_replay = ReplayBuffer(stage.replay_capacity, obs_dim, 0, {"skill": 1})
+        self.high_replay = ReplayBuffer(stage.replay_capacity, obs_dim, 1)   # action = z
         self.skill_replay = ReplayBuffer(stage.replay_capacity, obs_dim, info.act_dim,
                                          {"skill": 1})
         self.rng = np.random.default_rng(np.random.SeedSequence(seed).generate_state(1)[0])
@@ -50,14 +50,14 @@ class SkillHierarchy:
         self.choice = 0
 
     def act(self, obs: np.ndarray, explore: bool) -> np.ndarray:
-        self.choice = int(self.high.act(obs, self.high.epsilon(self.steps) if explore else 0.0,
-                                        self.rng))
+        # epsilon=None follows pi_h's exploration schedule; evaluation is greedy.
+        self.choice = self.high.act(obs, None if explore else 0.0, self.rng)
         return self.skills.act(obs, self.choice, deterministic=not explore)
 
     def observe(self, t: Transition) -> dict[str, float]:
         self.steps += 1
-        self.high_replay.add(t.obs, np.zeros(0, np.float32), t.reward, t.next_obs, t.terminated,
-                             skill=self.choice)
+        self.high_replay.add(t.obs, np.array([self.choice], np.float32), t.reward, t.next_obs,
+                             t.terminated)
         if self.stage.finetune_skills:
             self.skill_replay.add(t.obs, t.action, t.reward, t.next_obs, t.terminated,
                                   skill=self.choice)
