@@ -6,12 +6,16 @@ The run directory holds everything the run wrote and nothing is written outside 
   metrics.jsonl   training metrics, one JSON object per training episode
   skills.pt       the pre-training artifact (reusable with `pretrained=PATH`)
   checkpoint.pt   networks, optimisers, replay, RNG states and loop counters (resume exactly)
+  recordings/     MCAP trajectories: evaluation rounds and pre-training samples (slidebench/record)
   status.json     written last: {"state": "complete", ...}
 A complete run is not repeated; a partial one resumes from its checkpoint.
+`pretrain_only=true` stops after pre-training (skills.pt written, no eval rows): a sweep's shared
+pre-training job, whose skills.pt every target run of that family and seed loads with `pretrained`.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import time
@@ -25,16 +29,19 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+import slidebench.conf  # noqa: F401  (registers the learner config nodes)
 from slidebench import methods
 from slidebench.config import build
 from slidebench.envs.registry import env_names, family_of
 from slidebench.envs.spec import targets
 from slidebench.loop import Budget, Loop
 from slidebench.methods.protocol import EnvInfo, Method
+from slidebench.record import recorder_from_config
 
 EVAL_COLUMNS = ("iteration", "average_return", "std_return", "episodes")
 TOP_LEVEL = {"method", "budget", "task", "seed", "device", "threads", "run_dir", "results_dir",
-             "pretrained", "progress"}
+             "pretrained", "pretrain_only", "progress", "record", "record_pretrain_every",
+             "record_eval_episodes"}
 
 
 def atomic_write(path: Path, data: bytes) -> None:
@@ -69,9 +76,16 @@ def validate(cfg: Mapping[str, Any]) -> tuple[Budget, Path]:
     for field, value in vars(budget).items():
         if value < (1 if field != "pretrain_iters" else 0):
             raise ValueError(f"budget.{field}: got {value}, expected a positive integer")
-    methods.get(cfg["method"]["name"])
+    constructor = methods.get(cfg["method"]["name"])
     if cfg["pretrained"] is not None and not Path(cfg["pretrained"]).is_file():
         raise ValueError(f"pretrained: no file at {cfg['pretrained']!r}")
+    pretrain_only = cfg.get("pretrain_only", False)
+    if not isinstance(pretrain_only, bool):
+        raise ValueError(f"pretrain_only: got {pretrain_only!r}, expected true or false")
+    if pretrain_only and not (constructor.pretrains and budget.pretrain_iters > 0
+                                     and cfg["pretrained"] is None):
+        raise ValueError(f"pretrain_only: method {cfg['method']['name']!r} has no pre-training stage "
+                         "here (it needs pretrains, budget.pretrain_iters > 0 and no pretrained)")
     run_dir = Path(cfg["run_dir"] or Path(cfg["results_dir"]) / "runs" / cfg["method"]["name"]
                    / cfg["task"] / f"seed{cfg['seed']}")
     return budget, run_dir
@@ -123,6 +137,7 @@ class RunDir:
 def run(cfg: Mapping[str, Any]) -> Path:
     """Run (or resume, or skip if complete) one run; returns its directory."""
     budget, path = validate(cfg)
+    recorder = recorder_from_config(path, cfg, family_of(cfg["task"]), budget.pretrain_iters)
     rundir = RunDir(path)
     if rundir.is_complete():
         print(f"{path}: already complete")
@@ -131,11 +146,16 @@ def run(cfg: Mapping[str, Any]) -> Path:
     torch.set_num_threads(cfg["threads"])
     torch.manual_seed(cfg["seed"])
     started = time.time()
+    pretrain_only = cfg.get("pretrain_only", False)
+    if pretrain_only:   # the loop ends right after the stage boundary (one eval, dropped)
+        budget = dataclasses.replace(budget, target_iters=0)
     bar = tqdm(total=budget.pretrain_iters + budget.target_iters, disable=not cfg["progress"],
                desc=f"{cfg['method']['name']} {cfg['task']} seed{cfg['seed']}", unit="it")
     last_eval: dict[str, float] = {}
 
     def on_eval(iteration: int, returns: list[float]) -> None:
+        if pretrain_only:
+            return
         row = (iteration, float(np.mean(returns)), float(np.std(returns)), len(returns))
         rundir.append(rundir.eval_csv, ",".join(map(str, row)) + "\n")
         last_eval["eval"] = row[1]
@@ -157,7 +177,7 @@ def run(cfg: Mapping[str, Any]) -> Path:
         os.replace(tmp, rundir.checkpoint)
 
     loop = Loop(_method_factory(cfg), cfg["task"], cfg["seed"], budget, on_eval, on_metrics,
-                on_checkpoint)
+                on_checkpoint, observers=[recorder] if recorder is not None else [])
     if rundir.checkpoint.is_file():
         state = torch.load(rundir.checkpoint, weights_only=False)
         loop.method.load_state_dict(state["method"])
@@ -177,6 +197,8 @@ def run(cfg: Mapping[str, Any]) -> Path:
     rundir.write_status("running", family=family_of(cfg["task"]))
     loop.run(progress=lambda steps, _m: bar.update(steps))
     bar.close()
+    if recorder is not None:
+        recorder.close()
     on_checkpoint()
     rundir.write_status("complete", seconds=round(time.time() - started, 1),
                         final_return=last_eval.get("eval"))

@@ -13,7 +13,11 @@ threads: 1               # torch threads; one per run is fastest at these networ
 run_dir: null            # default: ${results_dir}/runs/<method>/<task>/seed<seed>
 results_dir: results
 pretrained: null         # path to a skills.pt from an earlier run: skip pre-training
+pretrain_only: false     # stop after pre-training (writes skills.pt): a sweep's shared pre-training job
 progress: true
+record: true                 # MCAP trajectories in <run_dir>/recordings (slidebench/record); false: off
+record_pretrain_every: 50000 # iterations between pre-training sample windows (the last ends with pre-training; 0: none)
+record_eval_episodes: null   # episodes recorded per evaluation round (null: all)
 
 hydra:
   run:

@@ -1,15 +1,16 @@
-# SLIDE (paper defaults; sources in slidebench/methods/slide.py and each learner's config class).
+# SLIDE. Learner sections come from their config dataclasses (defaults and sources documented
+# there: slidebench/sac.py, dqn.py, generator.py, discriminator.py, hierarchy.py); override any key,
+# e.g. method.generator_learner.target_entropy=2 or method.n_skills=16.
+defaults:
+  - /learner/sac@sac
+  - /learner/dqn@dqn
+  - /learner/generator@generator_learner
+  - /learner/discriminator@discriminator
+  - /learner/stage@stage
+  - _self_
+
 name: slide
-n_skills: 64             # paper, "Implementation Details"
+n_skills: 64             # K (paper, "Implementation Details")
 generator: learned       # learned | uniform (uniform = the paper's Uniform baseline)
-gamma: 0.99
-episode_buffer: 1024
-sac: {}                  # slidebench.sac.SACConfig: hidden 64, lr 3e-4, batch 128 (paper)
-dqn: {}                  # slidebench.dqn.DQNConfig
-generator_learner: {}    # slidebench.generator.GeneratorConfig: H_bar (target_entropy) 3 (paper)
-discriminator: {}        # slidebench.discriminator.DiscriminatorConfig
-stage:
-  replay_capacity: 1000000
-  warmup: 1000
-  updates_per_step: 1
-  finetune_skills: true
+gamma: 0.99              # discount of the feasibility term (our choice: SAC's)
+episode_buffer: 1024     # recent episodes for q and g minibatches (our choice)
