@@ -9,6 +9,7 @@ int64 matrix for extra integer columns such as the skill index z), so that sampl
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 import torch
@@ -68,7 +69,7 @@ class ReplayBuffer:
         row[cols["reward"]] = reward
         row[cols["next_obs"]] = next_obs
         row[cols["discount"]] = 0.0 if terminated else 1.0
-        self._write_extra(self._pos, extra)
+        self._write_extra(np.array([self._pos]), extra)
         self._advance(1)
 
     def add_batch(
@@ -107,7 +108,7 @@ class ReplayBuffer:
             batch.update({name: _column(ints, s) for name, s in self._int_cols.items()})
         return batch
 
-    def state_dict(self) -> dict[str, object]:
+    def state_dict(self) -> dict[str, Any]:
         """Everything needed to resume bit-exactly: the filled rows and the write position."""
         return {
             "capacity": self.capacity,
@@ -120,29 +121,25 @@ class ReplayBuffer:
             "size": self._size,
         }
 
-    def load_state_dict(self, state: Mapping[str, object]) -> None:
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
         """Restore a `state_dict` taken from a buffer with the same shapes."""
         mine = (self.capacity, self.obs_dim, self.act_dim, self.extra)
         theirs = (state["capacity"], state["obs_dim"], state["act_dim"], state["extra"])
         if mine != theirs:
             raise ValueError(f"replay shapes differ: buffer {mine}, state {theirs}")
-        size = int(state["size"])  # type: ignore[call-overload]
+        size = int(state["size"])
         self._floats[:size] = state["floats"]
         self._ints[:size] = state["ints"]
         self._floats[size:] = 0.0
         self._ints[size:] = 0
-        self._pos = int(state["pos"])  # type: ignore[call-overload]
+        self._pos = int(state["pos"])
         self._size = size
 
-    def _write_extra(self, rows: int | np.ndarray, extra: Mapping[str, int | np.ndarray]) -> None:
+    def _write_extra(self, rows: np.ndarray, extra: Mapping[str, int | np.ndarray]) -> None:
         if set(extra) != set(self._int_cols):
             raise ValueError(f"expected extra columns {sorted(self._int_cols)}, got {sorted(extra)}")
         for name, value in extra.items():
-            width = self.extra[name]
-            if np.ndim(rows) == 0:
-                self._ints[rows, self._int_cols[name]] = value
-            else:
-                self._ints[rows, self._int_cols[name]] = np.reshape(value, (len(rows), width))
+            self._ints[rows, self._int_cols[name]] = np.reshape(value, (len(rows), self.extra[name]))
 
     def _advance(self, n: int) -> None:
         self._pos = (self._pos + n) % self.capacity

@@ -137,7 +137,7 @@ class ParamVector:
     def load_into_modules(self, flat: Tensor) -> None:
         """Copy `flat` into the modules' own parameters, for plain module calls when acting (a
         fraction of the cost of `functional_call` for a single observation)."""
-        own = [p for m in self.modules.values() for p in m.parameters()]
+        own: list[Tensor] = [p for m in self.modules.values() for p in m.parameters()]
         with torch.no_grad():
             torch._foreach_copy_(own, leaves(self.unflatten(flat)))
 

@@ -6,6 +6,7 @@ import copy
 import io
 import shutil
 from collections.abc import Callable
+from functools import partial
 
 import numpy as np
 import pytest
@@ -105,7 +106,8 @@ def test_skill_conditioned_sac_learns_two_reaches() -> None:
     learner = SACLearner(LAYOUT, act_dim=3, n_skills=2, cfg=FAST, seed=0)
     _train(learner, env_steps=2000)
     for skill in (0, 1):
-        learned, distance = _evaluate(lambda o, s=skill: learner.act(o, s, True), skill)
+        learned, distance = _evaluate(partial(learner.act, skill=skill, deterministic=True),
+                                      skill)
         other_goal = GOALS[1 - skill]
         final = _final_position(learner, skill)
         assert learned > 0.5 * _random_return(skill), (skill, learned)
@@ -219,8 +221,8 @@ def test_acting_checks_the_skill_argument() -> None:
         skilled.act(obs, None, deterministic=True)
     with pytest.raises(ValueError):
         skilled.act(obs, 2, deterministic=True)
-    rng_actions = [skilled.act(obs, 1, False, np.random.default_rng(4)) for _ in range(2)]
-    np.testing.assert_array_equal(*rng_actions)  # noise from the given generator
+    first, second = (skilled.act(obs, 1, False, np.random.default_rng(4)) for _ in range(2))
+    np.testing.assert_array_equal(first, second)  # the noise comes from the given generator
 
 
 @pytest.mark.skipif(shutil.which("g++") is None and shutil.which("c++") is None,
