@@ -45,3 +45,91 @@ def lint(session: nox.Session) -> None:
     install(session)
     session.run("ruff", "check", "slidebench", "tests", "noxfile.py")
     session.run("mypy", "slidebench/envs", "slidebench/nets.py")
+
+
+# --- Figures and reproductions (issue 7) -----------------------------------------------------
+
+FIGURES = ("python", "-m", "slidebench.figures")
+SWEEP_DEFAULTS = ("scale=mini", "launcher=local")
+FIG6_SWEEPS = ("comparison",)
+FIG7_SWEEPS = ("ablation_terms", "ablation_skills", "ablation_entropy")
+
+# Prints the number of jobs and an estimated time for `python -m slidebench.sweep SWEEP WORDS...`:
+# iterations still to run x seconds per iteration (timed from this sweep's completed jobs, else
+# DEFAULT_S_PER_ITER: SLIDE at scale=smoke on the 2-core development machine, start-up included)
+# / the jobs run at once (local: max_parallel or the cores; slurm: array_parallelism).
+ESTIMATE = """
+import sys
+from slidebench import results
+from slidebench.sweep.__main__ import prepare
+from slidebench.sweep.launch import cores
+from slidebench.sweep.plan import disk_state
+DEFAULT_S_PER_ITER = 0.076
+sweep, plan = prepare(sys.argv[1], sys.argv[2:])
+done = [r for r in plan if disk_state(r) == "complete"]
+todo = [r for r in plan if disk_state(r) != "complete"]
+seconds = sum(float(results.status_info(r.path).get("seconds") or 0) for r in done)
+iters = sum(r.total for r in done)
+rate, source = (seconds / iters, "timed from its completed jobs") if iters and seconds else \\
+    (DEFAULT_S_PER_ITER, "a default rate; no job of this sweep has completed yet")
+if sweep.launcher == "slurm":
+    parallel = sweep.slurm.array_parallelism
+else:
+    parallel = sweep.local.max_parallel or cores()
+left = sum(r.total for r in todo)
+hours = left * rate / max(1, min(parallel, max(1, len(todo)))) / 3600
+print(f"[estimate] {sweep.name}: {len(plan)} jobs ({len(done)} complete, {len(todo)} to run), "
+      f"{left:,} iterations left, {rate:.3f} s/iteration ({source}), {parallel} at once: "
+      f"about {hours:.1f} h")
+"""
+
+
+def _sweep_words(posargs: list[str]) -> list[str]:
+    """SWEEP_DEFAULTS with every key the command line names replaced by the command line's value."""
+    given = {word.split("=", 1)[0] for word in posargs if "=" in word}
+    return [d for d in SWEEP_DEFAULTS if d.split("=", 1)[0] not in given] + list(posargs)
+
+
+def _results_dir(words: list[str]) -> str:
+    """The results root the sweep writes (its `results_dir=PATH` word, else results/)."""
+    found = [w.split("=", 1)[1] for w in words if w.startswith("results_dir=")]
+    return found[-1] if found else "results"
+
+
+def _reproduce(session: nox.Session, sweeps: tuple[str, ...], commands: tuple[str, ...]) -> None:
+    """Plan (dry-run table and estimate), run (resuming what is there) and draw."""
+    from pathlib import Path
+
+    install(session)
+    words = _sweep_words(session.posargs)
+    results = _results_dir(words)
+    for sweep in sweeps:
+        session.run("python", "-m", "slidebench.sweep", f"sweeps/{sweep}.yaml", *words, "--dry-run", env=ENV)
+        session.run("python", "-c", ESTIMATE, f"sweeps/{sweep}.yaml", *words, env=ENV)
+    for sweep in sweeps:
+        session.run("python", "-m", "slidebench.sweep", f"sweeps/{sweep}.yaml", *words, env=ENV)
+    if not (Path(results) / "oracle.csv").is_file():
+        session.run(*FIGURES, "oracle", "--results", results, env=ENV)
+    for command in commands:
+        session.run(*FIGURES, command, "--results", results, "--out", "paper", env=ENV)
+
+
+@nox.session
+def figures(session: nox.Session) -> None:
+    """Redraw every figure, the statistics and paper/REPORT.md from the results already there."""
+    install(session)
+    session.run(*FIGURES, "all", "--results", "results", "--out", "paper", *session.posargs, env=ENV)
+
+
+@nox.session(name="reproduce-fig6")
+def reproduce_fig6(session: nox.Session) -> None:
+    """Run sweeps/comparison.yaml, then draw Fig. 6 and the profile (`-- scale=paper launcher=slurm`).
+
+    Defaults: scale=mini launcher=local; command-line words replace them key by key."""
+    _reproduce(session, FIG6_SWEEPS, ("fig6", "profile"))
+
+
+@nox.session(name="reproduce-fig7")
+def reproduce_fig7(session: nox.Session) -> None:
+    """The three ablation sweeps (defaults as reproduce-fig6), then Fig. 7."""
+    _reproduce(session, FIG7_SWEEPS, ("fig7",))

@@ -12,6 +12,7 @@ or, with `allow_missing=True`, warns with the same list and lets the figure mark
 
 from __future__ import annotations
 
+import itertools
 import json
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
@@ -130,14 +131,27 @@ def _as_list(value: Any) -> list[Any] | None:
     return list(value)
 
 
+def axis_variants(axes: Any) -> list[str] | None:
+    """Variant names of a sweep file's `axes` ({axis: {variant: [overrides]}}): the product of the
+    axes' variant names joined with '-', as slidebench/sweep/spec.py names the results folders;
+    ["default"] with no axes; None when `axes` is not in that shape."""
+    if not axes:
+        return [DEFAULT_VARIANT]
+    if not isinstance(axes, Mapping) or not all(isinstance(o, Mapping) and o for o in axes.values()):
+        return None
+    return ["-".join(combo) for combo in itertools.product(*[[str(n) for n in o] for o in axes.values()])]
+
+
 def expected_grid(sweep: str, sweeps_dir: str | Path | None = "sweeps") -> pd.DataFrame:
-    """The runs of `sweep`: the default grid, with methods/tasks/seeds/variants taken from
+    """The runs of `sweep`: the default grid, with methods, tasks, seeds and variants taken from
     `sweeps/<sweep>.yaml` where that file names them.
 
-    The sweep-file format belongs to the sweep runner (issue 5); only top-level `methods`, `tasks`,
-    `seeds` (a list, or a count) and `variants` (a list, or a mapping whose keys are the variant
-    names) are read, and anything else is left to the defaults. This is the one place to adapt if
-    that format settles differently.
+    The sweep-file format is the sweep runner's (slidebench/sweep/__init__.py): top-level
+    `methods`, `tasks`, `seeds` lists and `axes` ({axis: {variant: [overrides]}}). It is read here
+    with plain YAML (the runner's own loader checks methods against the registry, which would
+    import slidebench.methods); whatever is not in that shape is left to the defaults. This is the
+    one place to adapt if the format changes. Command-line grid overrides given to the sweep
+    (`seeds=[0]`) are not seen: the figures then name the seeds that were not run.
     """
     grid = default_grid(sweep)
     path = Path(sweeps_dir) / f"{sweep}.yaml" if sweeps_dir is not None else None
@@ -147,7 +161,8 @@ def expected_grid(sweep: str, sweeps_dir: str | Path | None = "sweeps") -> pd.Da
     if not isinstance(spec, Mapping):
         return grid
     axes = {"method": _as_list(spec.get("methods")), "task": _as_list(spec.get("tasks")),
-            "variant": _as_list(spec.get("variants")), "seed": _as_list(spec.get("seeds"))}
+            "variant": axis_variants(spec.get("axes")) if "axes" in spec else None,
+            "seed": _as_list(spec.get("seeds"))}
     if not any(v is not None for v in axes.values()):
         return grid
     defaults = {k: list(dict.fromkeys(grid[k])) for k in ("method", "task", "variant", "seed")}
@@ -245,9 +260,10 @@ def require_oracle(root: str | Path) -> pd.DataFrame:
 
 
 def compute_used(root: str | Path) -> pd.DataFrame:
-    """Per sweep: runs by state, the summed `seconds` of complete runs' status.json, and the budgets
-    of their config.yaml (one row per distinct budget), read from the run directories directly
-    (the loaded frame carries neither)."""
+    """Per sweep, job kind ("run", or "pretrain" for a shared pre-training job, which sits under
+    the family's name) and budget: the number of jobs, how many are complete and the summed
+    `seconds` of their status.json, read from the run directories directly (the loaded frame
+    carries neither). Each pre-training is counted once, in its own job."""
     rows = []
     root = Path(root)
     for status_path in sorted(root.glob("*/*/*/*/seed*/status.json")):
@@ -257,19 +273,21 @@ def compute_used(root: str | Path) -> pd.DataFrame:
             status = json.loads(status_path.read_text())
         except (OSError, json.JSONDecodeError):
             status = {"state": "unreadable"}
-        budget: Mapping[str, Any] = {}
+        config: Mapping[str, Any] = {}
         config_path = run_dir / "config.yaml"
         if config_path.is_file():
             config = yaml.safe_load(config_path.read_text()) or {}
-            budget = config.get("budget") or {}
-        rows.append({"sweep": sweep, "state": status.get("state", "unknown"),
+        budget = config.get("budget") or {}
+        pretrain = bool(config.get("pretrain_only", "-" not in run_dir.parent.parent.name))
+        rows.append({"sweep": sweep, "kind": "pretrain" if pretrain else "run",
+                     "state": status.get("state", "unknown"),
                      "seconds": float(status.get("seconds") or 0.0),
                      "budget": json.dumps(dict(budget), sort_keys=True)})
-    columns = ["sweep", "budget", "runs", "complete", "seconds"]
+    columns = ["sweep", "kind", "budget", "runs", "complete", "seconds"]
     if not rows:
         return pd.DataFrame(columns=columns)
     table = pd.DataFrame(rows)
     table["complete"] = table["state"] == "complete"
-    out = table.groupby(["sweep", "budget"], sort=True).agg(
+    out = table.groupby(["sweep", "kind", "budget"], sort=True).agg(
         runs=("state", "size"), complete=("complete", "sum"), seconds=("seconds", "sum")).reset_index()
     return out[columns]

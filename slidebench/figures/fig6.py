@@ -32,11 +32,17 @@ def kilo(value: float, _pos: int = 0) -> str:
     return f"{value / 1000:g}k" if value else "0"
 
 
-def missing_note(missing: Sequence[MissingRun], task: str) -> str:
-    """The panel's note naming the seeds each method lacks on `task` ('' when none)."""
-    parts = [f"{method_label(m)}: seed {', '.join(map(str, seeds))}"
-             for (m, t, _v), seeds in data.missing_summary(missing).items() if t == task]
-    return "missing " + "; ".join(parts) if parts else ""
+def missing_note(missing: Sequence[MissingRun], task: str, expected: pd.DataFrame) -> str:
+    """The panel's note naming the seeds each method lacks on `task`, one method a line ('' when
+    none; 'all seeds' when a method has none there)."""
+    lines = []
+    for (m, t, v), seeds in data.missing_summary(missing).items():
+        if t != task:
+            continue
+        wanted = expected[(expected["method"] == m) & (expected["task"] == t) & (expected["variant"] == v)]
+        shown = "all seeds" if len(seeds) >= len(wanted) else f"seed {', '.join(map(str, seeds))}"
+        lines.append(f"missing {method_label(m)}: {shown}")
+    return "\n".join(lines)
 
 
 def draw(frame: pd.DataFrame, oracle: pd.DataFrame | None, out: str | Path, *,
@@ -63,11 +69,13 @@ def draw(frame: pd.DataFrame, oracle: pd.DataFrame | None, out: str | Path, *,
     axes = fig.subplots(nrows, ncols, squeeze=False)
     for ax in axes.flat[len(tasks):]:
         ax.set_visible(False)
+    last = float(rows["iteration"].max()) if not rows.empty else 1.0
     for ax, task in zip(axes.flat, tasks, strict=False):
         sub = rows[rows["task"] == task]
         if sub.empty:
             ax.text(0.5, 0.5, "no complete runs", ha="center", va="center", transform=ax.transAxes,
-                    color="firebrick")
+                    color="firebrick", backgroundcolor="white")
+            ax.set_xlim(0, last)
         else:
             present = [m for m in methods if m in set(sub["method"])]
             sns.lineplot(data=sub, x="iteration", y="average_return", hue="method", hue_order=present,
@@ -75,10 +83,10 @@ def draw(frame: pd.DataFrame, oracle: pd.DataFrame | None, out: str | Path, *,
                          ax=ax, legend=False, linewidth=1.4)
         if oracle is not None and task in oracle.index:
             ax.axhline(float(oracle.loc[task, "oracle_return"]), **ORACLE_STYLE)
-        note = missing_note(missing, task)
-        if note:
+        note = missing_note(missing, task, expected)
+        if note and not sub.empty:
             ax.text(0.02, 0.98, note, ha="left", va="top", fontsize=6.5, color="firebrick",
-                    transform=ax.transAxes, wrap=True)
+                    transform=ax.transAxes, bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "none"})
         ax.set_title(task)
         ax.set_xlabel("iterations")
         ax.set_ylabel("average return")

@@ -72,8 +72,8 @@ def draw(frame: pd.DataFrame, oracle: pd.DataFrame | None, out: str | Path, *,
                           size=3, jitter=0.15, ax=ax)
         else:
             ax.text(0.5, 0.5, "no complete runs", ha="center", va="center", transform=ax.transAxes,
-                    color="firebrick")
-            ax.set_xticks(range(len(variants)))
+                    color="firebrick", backgroundcolor="white")
+            ax.set_xlim(-0.5, len(variants) - 0.5)
         lacking = data.missing_summary(m for m in missing if m.sweep == sweep)
         for i, variant in enumerate(variants):
             seeds = lacking.get(("slide", ABLATION_TASK, variant))
@@ -82,15 +82,18 @@ def draw(frame: pd.DataFrame, oracle: pd.DataFrame | None, out: str | Path, *,
                             xycoords=("data", "axes fraction"), xytext=(0, 4), textcoords="offset points",
                             ha="center", va="bottom", fontsize=6.5, color="firebrick")
         if oracle is not None and ABLATION_TASK in oracle.index:
-            ax.axhline(float(oracle.loc[ABLATION_TASK, "oracle_return"]), label="oracle (scripted)",
-                       **ORACLE_STYLE)
+            reference = float(oracle.loc[ABLATION_TASK, "oracle_return"])
+            ax.axhline(reference, label="oracle (scripted)", **ORACLE_STYLE)
+            if sub.empty:
+                ax.set_ylim(min(0.0, reference), max(0.0, reference) * 1.1)
         ax.set_xticks(np.arange(len(variants)), [variant_label(v) for v in variants])
         ax.set_title(f"{title} ({ABLATION_TASK})")
         ax.set_xlabel(xlabel)
         ax.set_ylabel("final average return")
         ax.grid(alpha=0.3, axis="y")
     if oracle is not None:
-        axes[0].legend(loc="lower left", fontsize=7, frameon=False)
+        fig.legend(handles=axes[0].get_legend_handles_labels()[0][:1], loc="outside lower right",
+                   fontsize=7, frameon=False)
     return save(fig, out, NAME)
 
 

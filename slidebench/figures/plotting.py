@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import seaborn as sns
 from matplotlib.figure import Figure
@@ -17,7 +18,7 @@ from slidebench.figures.data import METHOD_LABELS, METHODS
 
 FORMATS = ("png", "pdf")
 DPI = 200
-ORACLE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.2}
+ORACLE_STYLE: dict[str, Any] = {"color": "black", "linestyle": "--", "linewidth": 1.2}
 
 
 def palette() -> dict[str, tuple[float, float, float]]:
@@ -38,7 +39,7 @@ def save(fig: Figure, out: str | Path, name: str, formats: Sequence[str] = FORMA
     paths = []
     for fmt in formats:
         path = out / f"{name}.{fmt}"
-        fig.savefig(path, dpi=DPI, bbox_inches="tight")
+        fig.savefig(path, dpi=DPI)   # the figures use constrained layout: no tight-bbox pass
         paths.append(path)
     return paths
 

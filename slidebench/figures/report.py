@@ -335,13 +335,14 @@ def compute_section(compute: pd.DataFrame, scales: Mapping[str, Mapping[str, Any
         budget = yaml.safe_load(r.budget) or {}
         shown = ", ".join(f"{k}={budget[k]}" for k in ("pretrain_iters", "target_iters", "eval_every",
                                                         "eval_episodes") if k in budget)
-        rows.append([r.sweep, scale_name(budget, scales), shown or "—", f"{r.complete}/{r.runs}",
+        rows.append([r.sweep, "pre-training" if r.kind == "pretrain" else "target runs",
+                     scale_name(budget, scales), shown or "—", f"{r.complete}/{r.runs}",
                      f"{r.seconds / 3600:.2f}"])
     total = compute["seconds"].sum() / 3600
-    return (_table(["sweep", "scale", "budget", "complete runs", "run-hours"], rows)
-            + f"\n\nTotal: {total:.2f} run-hours (the sum of each complete run's wall-clock `seconds` "
-            "in its status.json; one run uses one CPU thread, so this is close to CPU-hours; runs "
-            "that reuse a shared pre-training do not count it again).")
+    return (_table(["sweep", "jobs", "scale", "budget", "complete", "job-hours"], rows)
+            + f"\n\nTotal: {total:.2f} job-hours: the sum of each job's wall-clock `seconds` in its "
+            "status.json (a job runs on one CPU thread, so this is close to CPU-hours). A shared "
+            "pre-training is its own job, counted once however many target runs start from it.")
 
 
 def _num(value: Any) -> str:

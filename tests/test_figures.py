@@ -1,0 +1,335 @@
+"""Figures, missing-run reporting, the command dispatcher and the report's verdict rules.
+
+Every figure is built from a small synthetic results fixture (slidebench.figures.synthetic), in the
+shape `slidebench.results.load` returns; where that loader exists, also through a results tree.
+"""
+
+from __future__ import annotations
+
+import ast
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from slidebench.figures import __main__ as cli
+from slidebench.figures import data, fig6, fig7, plotting, profiles, report, summary, synthetic
+from slidebench.figures.data import MissingRunsError
+from slidebench.figures.report import Verdict
+from slidebench.figures.stats import Interval
+
+ITERS = (0, 500, 1000, 1500, 2000)
+REPS = {"reps": 500}
+
+
+@pytest.fixture(autouse=True)
+def low_dpi(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Same figures, fewer pixels: the tests check they build, not how sharp they are."""
+    monkeypatch.setattr(plotting, "DPI", 40)
+
+
+@pytest.fixture(scope="module")
+def frame() -> pd.DataFrame:
+    return synthetic.synthetic_frame(iterations=ITERS)
+
+
+@pytest.fixture(scope="module")
+def oracle() -> pd.DataFrame:
+    return synthetic.oracle_table()
+
+
+def _built(paths: list[Path], name: str) -> None:
+    assert sorted(p.name for p in paths) == [f"{name}.pdf", f"{name}.png"]
+    for p in paths:
+        assert p.is_file() and p.stat().st_size > 1000, p
+    png = next(p for p in paths if p.suffix == ".png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    assert next(p for p in paths if p.suffix == ".pdf").read_bytes()[:5] == b"%PDF-"
+
+
+def _drop(frame: pd.DataFrame, sweep: str, method: str, task: str, variant: str, seed: int) -> pd.DataFrame:
+    hit = ((frame["sweep"] == sweep) & (frame["method"] == method) & (frame["task"] == task)
+           & (frame["variant"] == variant) & (frame["seed"] == seed))
+    assert hit.any()
+    return frame[~hit]
+
+
+# --------------------------------------------------------------------------------------------
+# Figures
+
+
+def test_fig6_builds(tmp_path: Path, frame: pd.DataFrame, oracle: pd.DataFrame) -> None:
+    _built(fig6.draw(frame, oracle, tmp_path), "fig6")
+
+
+def test_fig7_builds(tmp_path: Path, frame: pd.DataFrame, oracle: pd.DataFrame) -> None:
+    _built(fig7.draw(frame, oracle, tmp_path), "fig7")
+
+
+def test_profile_builds(tmp_path: Path, frame: pd.DataFrame, oracle: pd.DataFrame) -> None:
+    final, missing = summary.final_scores(frame, oracle, data.default_grid("comparison"))
+    assert not missing and len(final) == 6 * 6 * 5
+    _built(profiles.draw(final, tmp_path, reps=200), "profile")
+
+
+def test_a_missing_run_is_named_in_the_error(tmp_path: Path, frame: pd.DataFrame,
+                                             oracle: pd.DataFrame) -> None:
+    lacking = _drop(frame, "comparison", "sac", "PushEnv-B", "default", 3)
+    named = r"comparison/sac/PushEnv-B/default/seed3 \(no results\)"
+    with pytest.raises(MissingRunsError, match=named) as err:
+        fig6.draw(lacking, oracle, tmp_path)
+    assert len(err.value.missing) == 1
+    assert not (tmp_path / "fig6.png").exists()
+    lacking = _drop(frame, "ablation_skills", "slide", "PushEnv-A", "K64", 0)
+    with pytest.raises(MissingRunsError, match="ablation_skills/slide/PushEnv-A/K64/seed0"):
+        fig7.draw(lacking, oracle, tmp_path)
+
+
+def test_an_unfinished_run_is_named_with_its_state(tmp_path: Path, frame: pd.DataFrame,
+                                                   oracle: pd.DataFrame) -> None:
+    running = frame.copy()
+    hit = (running["method"] == "dads") & (running["task"] == "TidyEnv-C") & (running["seed"] == 1)
+    running.loc[hit, "status"] = "running"
+    named = r"comparison/dads/TidyEnv-C/default/seed1 \(status 'running'\)"
+    with pytest.raises(MissingRunsError, match=named):
+        fig6.draw(running, oracle, tmp_path)
+
+
+def test_allow_missing_warns_by_name_and_draws(tmp_path: Path, frame: pd.DataFrame,
+                                               oracle: pd.DataFrame) -> None:
+    lacking = _drop(frame, "comparison", "hrl", "TidyEnv-A", "default", 4)
+    lacking = lacking[~((lacking["method"] == "uniform") & (lacking["task"] == "PushEnv-C"))]
+    with pytest.warns(UserWarning, match="comparison/hrl/TidyEnv-A/default/seed4") as record:
+        _built(fig6.draw(lacking, oracle, tmp_path, allow_missing=True), "fig6")
+    assert "comparison/uniform/PushEnv-C/default/seed0" in str(record[0].message)
+    no_terms = lacking[lacking["sweep"] != "ablation_terms"]
+    with pytest.warns(UserWarning, match="ablation_terms/slide/PushEnv-A/full/seed0"):
+        _built(fig7.draw(no_terms, oracle, tmp_path, allow_missing=True), "fig7")
+
+
+def test_missing_oracle_is_an_error_unless_allowed(tmp_path: Path, frame: pd.DataFrame) -> None:
+    with pytest.raises(FileNotFoundError, match="figures oracle"):
+        fig6.draw(frame, None, tmp_path)
+    with pytest.raises(FileNotFoundError, match="figures oracle"):
+        data.require_oracle(tmp_path)
+    with pytest.warns(UserWarning, match="oracle"):
+        _built(fig7.draw(frame, None, tmp_path, allow_missing=True), "fig7")
+
+
+def test_runs_beyond_the_grid_are_not_drawn_and_columns_are_checked(frame: pd.DataFrame) -> None:
+    extra = pd.concat([frame, frame[frame["seed"] == 0].assign(seed=9)], ignore_index=True)
+    rows, missing = data.complete_runs(extra, data.default_grid("comparison"))
+    assert not missing and set(rows["seed"]) == {0, 1, 2, 3, 4}
+    with pytest.raises(ValueError, match="average_return"):
+        data.check_columns(frame.drop(columns=["average_return"]))
+
+
+def test_expected_grid_reads_a_sweep_file_and_defaults_otherwise(tmp_path: Path) -> None:
+    repo_sweeps = Path(data.__file__).resolve().parents[2] / "sweeps"
+    for sweep in data.SWEEPS:          # the repository's sweep files agree with the agreed names
+        if (repo_sweeps / f"{sweep}.yaml").is_file():
+            pd.testing.assert_frame_equal(data.expected_grid(sweep, repo_sweeps), data.default_grid(sweep))
+    assert len(data.expected_grid("comparison", tmp_path)) == 6 * 6 * 5
+    (tmp_path / "ablation_skills.yaml").write_text(
+        "methods: [slide]\ntasks: [PushEnv-A]\nseeds: [0, 1, 2]\n"
+        "axes:\n  skills: {K1: [method.n_skills=1], K64: [method.n_skills=64]}\n")
+    grid = data.expected_grid("ablation_skills", tmp_path)
+    assert list(dict.fromkeys(grid["variant"])) == ["K1", "K64"] and sorted(set(grid["seed"])) == [0, 1, 2]
+    (tmp_path / "comparison.yaml").write_text("methods: [slide, sac]\ntasks: [PushEnv-B]\nseeds: [0]\n")
+    grid = data.expected_grid("comparison", tmp_path)
+    assert list(grid["method"]) == ["slide", "sac"] and set(grid["variant"]) == {"default"}
+    assert data.axis_variants({"a": {"x": [], "y": []}, "b": {"p": []}}) == ["x-p", "y-p"]
+    (tmp_path / "ablation_terms.yaml").write_text("grid: [something, else]\n")
+    assert len(data.expected_grid("ablation_terms", tmp_path)) == 4 * 5
+    with pytest.raises(ValueError, match="unknown sweep"):
+        data.default_grid("nope")
+
+
+def test_compute_used_sums_status_seconds(tmp_path: Path, frame: pd.DataFrame) -> None:
+    root = synthetic.write_tree(frame[frame["sweep"] == "ablation_entropy"], tmp_path / "results", seconds=90)
+    used = data.compute_used(root)
+    assert list(used["sweep"]) == ["ablation_entropy"]
+    assert used["runs"].iloc[0] == 25 and used["complete"].iloc[0] == 25
+    assert used["seconds"].iloc[0] == pytest.approx(25 * 90)
+    assert json.loads(used["budget"].iloc[0])["target_iters"] == 200
+    section = report.compute_section(used, report.scale_budgets())
+    assert "smoke" in section and "0.62" in section           # 2250 s = 0.62 h at the smoke budget
+
+
+def test_figures_do_not_import_methods() -> None:
+    folder = Path(data.__file__).parent
+    for path in folder.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            assert not any(n.startswith("slidebench.methods") for n in names), path
+
+
+# --------------------------------------------------------------------------------------------
+# Command line
+
+
+def test_dispatcher_help_unknown_and_fig5_hook(capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["--help"]) == 0
+    assert "fig6" in capsys.readouterr().out
+    assert cli.main(["nope"]) == 2
+    assert "unknown command" in capsys.readouterr().err
+    if importlib.util.find_spec("slidebench.figures.fig5") is None:
+        assert cli.main(["fig5", "some/run"]) == 2
+        assert "slidebench/figures/fig5.py does not exist" in capsys.readouterr().err
+    assert set(cli.ALL) <= set(cli.COMMANDS) and "fig5" in cli.COMMANDS
+
+
+def test_all_commands_from_the_loader(tmp_path: Path, frame: pd.DataFrame, oracle: pd.DataFrame,
+                                      monkeypatch: pytest.MonkeyPatch,
+                                      capsys: pytest.CaptureFixture[str]) -> None:
+    """`all` end to end, the loader standing in for slidebench.results (data contract only)."""
+    results, out = tmp_path / "results", tmp_path / "paper"
+    results.mkdir()
+    oracle.reset_index().to_csv(results / data.ORACLE_FILE, index=False)
+    monkeypatch.setattr(data, "load_results", lambda root: data.check_columns(frame))
+    args = ["--results", str(results), "--out", str(out), "--sweeps", str(tmp_path / "none")]
+    assert cli.main(["all", *args]) == 0
+    for name in ("fig6", "fig7", "profile"):
+        _built([out / f"{name}.png", out / f"{name}.pdf"], name)
+    stats_csv = pd.read_csv(out / "stats.csv")
+    assert set(stats_csv["table"]) == {"aggregate", "probability_of_improvement"}
+    text = (out / "REPORT.md").read_text()
+    assert text.count("**reproduced**") == 6
+    monkeypatch.setattr(data, "load_results", lambda root: _drop(frame, "comparison", "slide", "PushEnv-A",
+                                                                 "default", 2))
+    capsys.readouterr()
+    assert cli.main(["fig6", *args]) == 1
+    assert "comparison/slide/PushEnv-A/default/seed2" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(importlib.util.find_spec("slidebench.results") is None,
+                    reason="slidebench.results (issue 5) not written yet")
+def test_through_the_results_loader(tmp_path: Path, oracle: pd.DataFrame) -> None:
+    small = synthetic.synthetic_frame(iterations=ITERS, sweeps=("comparison",))
+    root = synthetic.write_tree(small, tmp_path / "results")
+    oracle.reset_index().to_csv(root / data.ORACLE_FILE, index=False)
+    loaded = data.load_results(root)
+    assert len(loaded) == len(small)
+    args = ["--results", str(root), "--out", str(tmp_path / "paper"), "--sweeps", str(tmp_path / "none")]
+    assert cli.main(["fig6", *args]) == 0
+    _built([tmp_path / "paper" / "fig6.png", tmp_path / "paper" / "fig6.pdf"], "fig6")
+
+
+# --------------------------------------------------------------------------------------------
+# Verdict rules on crafted intervals
+
+UP, DOWN, ZERO = Interval(0.5, 0.2, 0.8), Interval(-0.5, -0.8, -0.2), Interval(0.0, -0.3, 0.3)
+
+
+def test_claim1_rule() -> None:
+    assert report.verdict_beats_all({("A", "sac"): UP, ("B", "sac"): UP})[0] == Verdict.REPRODUCED
+    v, why = report.verdict_beats_all({("A", "sac"): UP, ("B", "hrl"): DOWN})
+    assert v == Verdict.NOT_REPRODUCED and "B vs hrl" in why
+    assert report.verdict_beats_all({("A", "sac"): UP, ("B", "hrl"): ZERO})[0] == Verdict.INCONCLUSIVE
+    assert report.verdict_beats_all({})[0] == Verdict.INCONCLUSIVE
+
+
+def test_claim2_rule() -> None:
+    near, far, edge = Interval(0.05, 0.0, 0.1), Interval(0.5, 0.4, 0.6), Interval(0.25, 0.1, 0.4)
+    single = ("P-B",)
+    assert report.verdict_sac_single_mode({"P-A": far, "P-B": near}, single)[0] == Verdict.REPRODUCED
+    v, why = report.verdict_sac_single_mode({"P-A": near, "P-B": near}, single)
+    assert v == Verdict.NOT_REPRODUCED and "P-A (competitive)" in why
+    assert report.verdict_sac_single_mode({"P-A": far, "P-B": far}, single)[0] == Verdict.NOT_REPRODUCED
+    assert report.verdict_sac_single_mode({"P-A": edge, "P-B": near}, single)[0] == Verdict.INCONCLUSIVE
+    assert report.verdict_sac_single_mode({"P-B": near}, single)[0] == Verdict.INCONCLUSIVE
+
+
+def test_claim3_rule() -> None:
+    below, above = Interval(-0.1, -0.2, 0.05), Interval(0.3, 0.2, 0.4)
+    assert report.verdict_no_better({"DIAYN": below, "DADS": DOWN})[0] == Verdict.REPRODUCED
+    assert report.verdict_no_better({"DIAYN": below, "DADS": above})[0] == Verdict.NOT_REPRODUCED
+    assert report.verdict_no_better({"DIAYN": below, "DADS": ZERO})[0] == Verdict.INCONCLUSIVE
+
+
+def test_claim4_rule() -> None:
+    costs = {"no_inter": UP, "no_intra": Interval(0.9, 0.7, 1.1), "no_feas": UP}
+    excess = {"no_inter": UP, "no_feas": UP}
+    assert report.verdict_terms(costs, excess)[0] == Verdict.REPRODUCED
+    assert report.verdict_terms({**costs, "no_feas": DOWN}, excess)[0] == Verdict.NOT_REPRODUCED
+    v, why = report.verdict_terms(costs, {**excess, "no_inter": DOWN})
+    assert v == Verdict.NOT_REPRODUCED and "no_inter" in why
+    assert report.verdict_terms({**costs, "no_inter": ZERO}, excess)[0] == Verdict.INCONCLUSIVE
+    assert report.verdict_terms(costs, {**excess, "no_feas": ZERO})[0] == Verdict.INCONCLUSIVE
+
+
+def test_claim5_6_rule() -> None:
+    grid = ["K1", "K4", "K16", "K64", "K256"]
+    near, edges = ["K16", "K256"], ["K1", "K256"]
+    means = dict(zip(grid, [0.1, 0.3, 0.6, 0.8, 0.5], strict=True))
+    vs = {"K1": UP, "K4": UP, "K16": ZERO, "K256": UP}
+    assert report.verdict_optimum(means, vs, "K64", near, edges)[0] == Verdict.REPRODUCED
+    # a best neighbour is fine as long as both ends lose to the paper's value
+    assert report.verdict_optimum({**means, "K16": 0.85}, vs, "K64", near, edges)[0] == Verdict.REPRODUCED
+    v, why = report.verdict_optimum({**means, "K4": 0.9}, {**vs, "K4": DOWN}, "K64", near, edges)
+    assert v == Verdict.NOT_REPRODUCED and "K4" in why
+    assert report.verdict_optimum(means, {**vs, "K256": ZERO}, "K64", near, edges)[0] == Verdict.INCONCLUSIVE
+    assert report.verdict_optimum({"K64": 0.5}, {}, "K64", near, edges)[0] == Verdict.INCONCLUSIVE
+
+
+# --------------------------------------------------------------------------------------------
+# Verdicts end to end on crafted results
+
+
+def _verdicts(frame: pd.DataFrame, oracle: pd.DataFrame, tmp_path: Path) -> dict[int, Verdict]:
+    final, _ = summary.final_scores(frame, oracle, pd.concat(
+        [data.expected_grid(s, None) for s in data.SWEEPS], ignore_index=True), allow_missing=True)
+    return {c.number: c.verdict for c in report.assess(final, **REPS)}
+
+
+def test_paper_like_results_reproduce_every_claim(tmp_path: Path, frame: pd.DataFrame,
+                                                  oracle: pd.DataFrame) -> None:
+    assert set(_verdicts(frame, oracle, tmp_path).values()) == {Verdict.REPRODUCED}
+
+
+def test_contrary_results_are_not_reproduced(tmp_path: Path, oracle: pd.DataFrame) -> None:
+    levels = {"slide": 0.2, "sac": 0.6, "hrl": 0.2, "diayn": 0.6, "dads": 0.2, "uniform": 0.3}
+    variants = {**synthetic.PAPER_LIKE_VARIANTS, "no_feasibility": 0.95, "K1": 0.95, "H3": 0.3}
+    contrary = synthetic.synthetic_frame(iterations=ITERS, method_levels=levels, sac_single_mode=0.6,
+                                         variant_levels=variants)
+    v = _verdicts(contrary, oracle, tmp_path)
+    assert v == {1: Verdict.NOT_REPRODUCED, 2: Verdict.NOT_REPRODUCED, 3: Verdict.NOT_REPRODUCED,
+                 4: Verdict.NOT_REPRODUCED, 5: Verdict.NOT_REPRODUCED, 6: Verdict.NOT_REPRODUCED}
+
+
+def test_indistinguishable_results_are_inconclusive(tmp_path: Path, oracle: pd.DataFrame) -> None:
+    flat = synthetic.synthetic_frame(iterations=ITERS, method_levels=dict.fromkeys(data.METHODS, 0.5),
+                                     sac_single_mode=0.5, noise=0.0,
+                                     variant_levels=dict.fromkeys(synthetic.PAPER_LIKE_VARIANTS, 0.5))
+    v = _verdicts(flat, oracle, tmp_path)
+    assert v[1] == v[4] == v[5] == v[6] == Verdict.INCONCLUSIVE
+    assert v[3] == Verdict.REPRODUCED            # DIAYN/DADS equal to HRL: "no better" holds
+    assert v[2] == Verdict.NOT_REPRODUCED        # SAC competitive on the multi-mode targets too
+
+
+def test_absent_sweeps_make_their_claims_inconclusive(tmp_path: Path, frame: pd.DataFrame,
+                                                      oracle: pd.DataFrame) -> None:
+    only = frame[frame["sweep"] == "comparison"]
+    with pytest.warns(UserWarning, match="ablation_terms"):
+        v = _verdicts(only, oracle, tmp_path)
+    assert v[1] == Verdict.REPRODUCED and v[4] == v[5] == v[6] == Verdict.INCONCLUSIVE
+    with pytest.raises(MissingRunsError, match="ablation_entropy/slide/PushEnv-A/H5/seed4"):
+        report.build(only, oracle, tmp_path, sweeps_dir=None)
+
+
+def test_report_text_has_every_section(tmp_path: Path, frame: pd.DataFrame, oracle: pd.DataFrame) -> None:
+    root = synthetic.write_tree(frame[frame["sweep"] == "ablation_terms"], tmp_path / "results", seconds=30)
+    text = report.build(frame, oracle, root, sweeps_dir=None, **REPS)
+    for heading in ("## Verdicts", "## Scale and compute used", "## Claims", "## Aggregate statistics",
+                    "## How our setup differs from the paper", "## Decision rules and statistics"):
+        assert heading in text
+    for n in range(1, 7):
+        assert f"### {n}. " in text
+    for word in ("PyBullet", "MuJoCo", "primitive geoms", "pretrain_iters=500,000", "ablation_terms"):
+        assert word in text
+    assert text == report.build(frame, oracle, root, sweeps_dir=None, **REPS)     # reproducible
+    assert np.isfinite(float(text.split("Total: ")[1].split(" ")[0]))
