@@ -20,6 +20,7 @@ from mcap_protobuf.decoder import DecoderFactory
 
 from slidebench import make_env, methods
 from slidebench.envs.objects import CATEGORY_RGBA
+from slidebench.figures import fig5
 from slidebench.loop import run_episode
 from slidebench.methods.protocol import EnvInfo, Episode, EpisodeContext, Phase, Transition
 from slidebench.nets import ObsLayout
@@ -105,8 +106,10 @@ class Spy:
 
 
 def record(directory: Path, task: str, contexts: list[EpisodeContext], seed: int = 0,
-           close: bool = True, schedule: Schedule | None = None) -> tuple[Recorder, Spy]:
-    """Run one episode per context through the loop's `run_episode` with a recorder and a spy."""
+           schedule: Schedule | None = None, skills: list[int] | None = None
+           ) -> tuple[Recorder, Spy]:
+    """Run one episode per context through the loop's `run_episode` with a recorder and a spy
+    (pre-training skills drawn per episode, or the given `skills`)."""
     env = make_env(task, seed=seed)
     layout = ObsLayout.from_observation(env.reset().observation)
     spec = env.action_spec()
@@ -116,11 +119,12 @@ def record(directory: Path, task: str, contexts: list[EpisodeContext], seed: int
     recorder = Recorder(directory, RunInfo("stub", "PushEnv-A", env.task.family, seed),
                         schedule or Schedule(pretrain_iters=10_000, every=10_000, window=10_000,
                                                  per_skill=100))
-    for context in contexts:
+    for i, context in enumerate(contexts):
         method.begin_episode(context.phase, np.random.default_rng(context.index))
+        if skills is not None:
+            method.z = skills[i]
         run_episode(env, method, layout, context, learn=False, observers=[recorder, spy])
-    if close:
-        recorder.close()
+    recorder.close()
     return recorder, spy
 
 
@@ -284,6 +288,27 @@ def test_replay_to_mp4_when_the_encoder_is_installed(recorded, tmp_path: Path) -
     pytest.importorskip("imageio_ffmpeg")
     out = main([str(recorded["push"][0]), "--size", "64x48", "--out", str(tmp_path / "c.mp4")])
     assert out.stat().st_size > 1000
+
+
+def test_fig5_grid_from_the_last_sample_window(tmp_path: Path) -> None:
+    run_dir = tmp_path / "run"
+    early = [EpisodeContext("pretrain", 20 * i, False, i) for i in range(2)]
+    late = [EpisodeContext("pretrain", 200 + 20 * i, False, 10 + i) for i in range(5)]
+    schedule = Schedule(pretrain_iters=300, every=200, window=100, per_skill=2)
+    record(run_dir / "recordings", "PushEnv", early + late, schedule=schedule,
+           skills=[0, 0, 2, 1, 2, 1, 3])
+    window = fig5.last_window(read_episodes(run_dir))
+    assert sorted(e.iteration for e in window) == [200, 220, 240, 260, 280]
+    chosen = fig5.choose(window, n_skills=2)
+    assert [z for z, _ in chosen] == [1, 2] and all(len(eps) == 2 for _, eps in chosen)
+    assert fig5.main([str(run_dir), "--out", str(tmp_path / "paper"), "--skills", "2",
+                      "--tile", "40"]) == 0
+    from PIL import Image
+
+    image = np.asarray(Image.open(tmp_path / "paper" / "fig5.png").convert("RGB"))
+    assert image.shape[1] > 2 * 2 * 40 and image.std() > 20
+    with pytest.raises(FileNotFoundError):
+        fig5.build([tmp_path / "nothing"], tmp_path / "paper")
 
 
 def test_pretraining_windows_end_with_pretraining() -> None:
