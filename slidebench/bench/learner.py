@@ -83,7 +83,8 @@ def run(args: argparse.Namespace | Sequence[str] | None = None) -> dict[str, Any
         "rows": rows,
         "ratios": ratios,
         "target": {"sac_compiled_over_sb3": TARGET_SAC_RATIO,
-                   "met": ratios.get("sac_compiled_over_sb3", 0.0) >= TARGET_SAC_RATIO},
+                   "met": (ratios["sac_compiled_over_sb3"] >= TARGET_SAC_RATIO
+                           if "sac_compiled_over_sb3" in ratios else None)},
     }
     _print_table(results)
     return results
@@ -283,8 +284,8 @@ def _print_table(results: dict[str, Any]) -> None:
     for name, ratio in results["ratios"].items():
         print(f"  {name:<34}{ratio:6.2f}x")
     target = results["target"]
-    print(f"target sac_compiled_over_sb3 >= {target['sac_compiled_over_sb3']:.1f}x: "
-          f"{'met' if target['met'] else 'NOT met'}")
+    verdict = {True: "met", False: "NOT met", None: "not measured"}[target["met"]]
+    print(f"target sac_compiled_over_sb3 >= {target['sac_compiled_over_sb3']:.1f}x: {verdict}")
 
 
 if __name__ == "__main__":
