@@ -98,8 +98,6 @@ def _results_dir(words: list[str]) -> str:
 
 def _reproduce(session: nox.Session, sweeps: tuple[str, ...], commands: tuple[str, ...]) -> None:
     """Plan (dry-run table and estimate), run (resuming what is there) and draw."""
-    from pathlib import Path
-
     install(session)
     words = _sweep_words(session.posargs)
     results = _results_dir(words)
@@ -108,8 +106,7 @@ def _reproduce(session: nox.Session, sweeps: tuple[str, ...], commands: tuple[st
         session.run("python", "-c", ESTIMATE, f"sweeps/{sweep}.yaml", *words, env=ENV)
     for sweep in sweeps:
         session.run("python", "-m", "slidebench.sweep", f"sweeps/{sweep}.yaml", *words, env=ENV)
-    if not (Path(results) / "oracle.csv").is_file():
-        session.run(*FIGURES, "oracle", "--results", results, env=ENV)
+    session.run(*FIGURES, "oracle", "--if-stale", "--results", results, env=ENV)
     for command in commands:
         session.run(*FIGURES, command, "--results", results, "--out", "paper", env=ENV)
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import ast
 import importlib.util
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -117,6 +118,23 @@ def test_missing_oracle_is_an_error_unless_allowed(tmp_path: Path, frame: pd.Dat
         data.require_oracle(tmp_path)
     with pytest.warns(UserWarning, match="oracle"):
         _built(fig7.draw(frame, None, tmp_path, allow_missing=True), "fig7")
+
+
+def test_a_stale_oracle_table_is_flagged_and_refreshed_only_then(tmp_path: Path, oracle: pd.DataFrame,
+                                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    from slidebench.figures import oracle as oracle_command
+
+    table = oracle.reset_index().assign(fingerprint=data.env_fingerprint())
+    table.to_csv(tmp_path / data.ORACLE_FILE, index=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")                            # current: no warning
+        assert data.read_oracle(tmp_path) is not None
+    assert oracle_command.main(["--if-stale", "--results", str(tmp_path)]) == 0   # no rollout
+    assert "up to date" in capsys.readouterr().out
+    table.assign(fingerprint="0123456789ab").to_csv(tmp_path / data.ORACLE_FILE, index=False)
+    with pytest.warns(UserWarning, match="refresh it"):
+        data.read_oracle(tmp_path)
+    assert len(data.env_fingerprint()) == 12
 
 
 def test_runs_beyond_the_grid_are_not_drawn_and_columns_are_checked(frame: pd.DataFrame) -> None:

@@ -12,6 +12,7 @@ or, with `allow_missing=True`, warns with the same list and lets the figure mark
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 import json
 import warnings
@@ -241,13 +242,37 @@ def missing_summary(missing: Iterable[MissingRun]) -> dict[tuple[str, str, str],
 # Oracle table and compute
 
 
+def env_fingerprint() -> str:
+    """A short hash of what the oracle's return depends on: the task families' code
+    (slidebench/envs/*.py) and their specs (tasks/*.yaml). Read as bytes, nothing imported."""
+    package = Path(__file__).resolve().parents[1]
+    files = sorted((package / "envs").glob("*.py")) + sorted((package.parent / "tasks").glob("*.yaml"))
+    digest = hashlib.sha256()
+    for path in files:
+        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()[:12]
+
+
+def oracle_is_stale(table: pd.DataFrame) -> bool:
+    """The oracle table was computed from other env code or specs than the checkout's."""
+    if "fingerprint" not in table.columns:
+        return False
+    return bool((table["fingerprint"].astype(str) != env_fingerprint()).any())
+
+
 def read_oracle(root: str | Path) -> pd.DataFrame | None:
-    """results/oracle.csv (task, episodes, seed, oracle_return, oracle_std, random_return, random_std)
-    indexed by task, or None when it has not been computed (`python -m slidebench.figures oracle`)."""
+    """results/oracle.csv (task, episodes, seed, oracle_return, oracle_std, random_return, random_std,
+    fingerprint) indexed by task, or None when it has not been computed (`python -m
+    slidebench.figures oracle`). Warns when it was computed from other env code or specs."""
     path = Path(root) / ORACLE_FILE
     if not path.is_file():
         return None
-    return pd.read_csv(path).set_index("task")
+    table = pd.read_csv(path, dtype={"fingerprint": str}).set_index("task")
+    if oracle_is_stale(table):
+        warnings.warn(f"{path} was computed from other env code or task specs than this checkout's "
+                      "(fingerprint differs): refresh it with `python -m slidebench.figures oracle`",
+                      stacklevel=2)
+    return table
 
 
 def require_oracle(root: str | Path) -> pd.DataFrame:

@@ -4,7 +4,9 @@
 `slidebench.oracle(env)` (a scripted policy that reads the true task parameters: a rollout, not
 training) and, for scale, a uniform-random policy, on `slidebench.make_env(target, seed=...)`,
 then writes one row per target. Every figure reads that file thereafter, so figures read
-results/ only. 50 episodes is the paper's evaluation size.
+results/ only. 50 episodes is the paper's evaluation size. Each row carries a fingerprint of the
+env code and task specs it came from (data.env_fingerprint); a figure warns when it no longer
+matches, and `--if-stale` recomputes only then.
 """
 
 from __future__ import annotations
@@ -16,10 +18,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from slidebench.figures.data import ORACLE_FILE, TARGETS
+from slidebench.figures.data import ORACLE_FILE, TARGETS, env_fingerprint, oracle_is_stale
 
 EPISODES = 50
-ORACLE_COLUMNS = ("task", "episodes", "seed", "oracle_return", "oracle_std", "random_return", "random_std")
+ORACLE_COLUMNS = ("task", "episodes", "seed", "oracle_return", "oracle_std", "random_return", "random_std",
+                  "fingerprint")
 
 
 def episode_return(env: object, policy: Callable[[object], np.ndarray]) -> float:
@@ -42,6 +45,7 @@ def rollout(tasks: Sequence[str] = TARGETS, episodes: int = EPISODES, seed: int 
     from slidebench import make_env, oracle  # the envs (MuJoCo) only when this command runs
 
     rows = []
+    fingerprint = env_fingerprint()
     for task in tasks:
         env = make_env(task, seed=seed)
         policy = oracle(env)
@@ -51,7 +55,8 @@ def rollout(tasks: Sequence[str] = TARGETS, episodes: int = EPISODES, seed: int 
         rand = [episode_return(rand_env, uniform) for _ in range(episodes)]
         rows.append({"task": task, "episodes": episodes, "seed": seed,
                      "oracle_return": float(np.mean(ours)), "oracle_std": float(np.std(ours)),
-                     "random_return": float(np.mean(rand)), "random_std": float(np.std(rand))})
+                     "random_return": float(np.mean(rand)), "random_std": float(np.std(rand)),
+                     "fingerprint": fingerprint})
     return pd.DataFrame(rows, columns=list(ORACLE_COLUMNS))
 
 
@@ -74,7 +79,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=EPISODES)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--tasks", nargs="*", default=list(TARGETS))
+    p.add_argument("--if-stale", action="store_true",
+                   help="only when results/oracle.csv is missing, lacks a task, or was computed from "
+                        "other env code or task specs")
     args = p.parse_args(argv)
+    path = Path(args.results) / ORACLE_FILE
+    if args.if_stale and path.is_file():
+        current = pd.read_csv(path, dtype={"fingerprint": str}).set_index("task")
+        if set(args.tasks) <= set(current.index) and not oracle_is_stale(current) \
+                and "fingerprint" in current.columns:
+            print(f"{path} is up to date")
+            return 0
     start = time.perf_counter()
     table = rollout(args.tasks, args.episodes, args.seed)
     path = write(table, args.results)
