@@ -170,6 +170,8 @@ class DQNLearner:
         self._step += 1
         adam = adam_scalars(self._step, self.cfg.lr, self.cfg.betas).to(self.device)
         action = batch["action"].to(self.device).reshape(-1).long()
+        if int(action.min()) < 0 or int(action.max()) >= self.n_actions:
+            raise ValueError(f"actions must be skill indices in [0, {self.n_actions})")
         out = self._update_fn(
             self._theta, self._target, self._exp_avg, self._exp_avg_sq, adam,
             batch["obs"].to(self.device), action, batch["reward"].to(self.device),

@@ -137,9 +137,11 @@ class ReplayBuffer:
 
     def _write_extra(self, rows: np.ndarray, extra: Mapping[str, int | np.ndarray]) -> None:
         if set(extra) != set(self._int_cols):
-            raise ValueError(f"expected extra columns {sorted(self._int_cols)}, got {sorted(extra)}")
+            raise ValueError(
+                f"expected extra columns {sorted(self._int_cols)}, got {sorted(extra)}")
         for name, value in extra.items():
-            self._ints[rows, self._int_cols[name]] = np.reshape(value, (len(rows), self.extra[name]))
+            width = self.extra[name]
+            self._ints[rows, self._int_cols[name]] = np.reshape(value, (len(rows), width))
 
     def _advance(self, n: int) -> None:
         self._pos = (self._pos + n) % self.capacity

@@ -7,14 +7,16 @@ concatenated to the encoded observation (K = 0 gives plain, unconditioned SAC). 
 The update is written functionally so that it can be compiled as one graph (PERFORMANCE_NOTES:
 `torch.optim` always breaks the graph). All trainable numbers -- actor, twin critics and
 log(alpha) -- live end to end in one flat vector `theta`; the modules are shape templates called
-through `torch.func.functional_call`. One update is a pure function of (theta, critic targets, Adam
-moments, step, batch, noise) returning their new values, with Adam and polyak averaging written out
-on tensors. The three losses are evaluated at the pre-update parameters and differentiated in one
-backward pass: the critic target is computed without gradient, the actor sees the critics through
-detached parameters and features, and the temperature loss sees a detached log-probability, so
-each loss only reaches its own parameters. The eager path runs the very same function uncompiled.
+through `torch.func.functional_call`. One update is a pure function of (theta, critic targets,
+Adam moments, Adam step scalars, batch, noise) returning their new values, with Adam and polyak
+averaging written out on tensors. The three losses are evaluated at the pre-update parameters and
+differentiated in one backward pass: the critic target is computed without gradient, the actor
+sees the critics through detached parameters and features, and the temperature loss sees a
+detached log-probability, so each loss only reaches its own parameters. The eager path runs the
+very same function uncompiled.
 
-`FlatSpec`, `ParamVector`, `adam_step` and `CompiledOrEager` are shared with `dqn.py`.
+The flat-vector helpers (`FlatSpec`, `ParamVector`, `leaves`), the functional Adam (`adam_scalars`,
+`adam_step`) and `CompiledOrEager` are shared with `dqn.py`.
 """
 
 from __future__ import annotations
@@ -61,15 +63,16 @@ class SACConfig:
     tau: float = 0.005
     """Polyak rate of the critic targets, per update (SAC paper)."""
     init_alpha: float = 0.1
-    """Initial entropy temperature (our choice; SB3's default is 1.0, which drowns the small
-    distance rewards of our tasks in entropy bonus for the first thousands of updates)."""
+    """Initial entropy temperature (our choice; SB3 and CleanRL start at 1.0, an entropy bonus
+    that outweighs per-step distance rewards of a few centimetres until alpha has decayed)."""
     target_entropy: float | None = None
     """Entropy the temperature is tuned towards; None means -act_dim (SAC paper, v2)."""
     log_std_bounds: tuple[float, float] = (-5.0, 2.0)
     """Range the actor's log-std is squashed into with a tanh (CleanRL's values)."""
     compile: bool = False
-    """Compile the whole update with torch.compile (fullgraph, C++ wrapper); ~20-40 s the first
-    time, ~5 s with a warm inductor cache. Falls back to eager, with a warning, if it fails."""
+    """Compile the whole update with torch.compile (fullgraph, C++ wrapper): 20-80 s the first
+    time on 2 cores, 3-7 s from a warm inductor cache, then ~4x the eager update rate. Falls
+    back to eager, with a warning, if compiling fails."""
     device: str = "cpu"
     """Torch device of parameters, batches and samplers."""
 
@@ -404,7 +407,11 @@ class SACLearner:
         obs = batch["obs"].to(self.device)
         noise = torch.randn((2, obs.shape[0], self.act_dim), generator=self._update_gen,
                             device=self.device)
-        skill = batch["skill"].to(self.device) if self.n_skills else None
+        skill = None
+        if self.n_skills:
+            skill = batch["skill"].to(self.device)
+            if int(skill.min()) < 0 or int(skill.max()) >= self.n_skills:
+                raise ValueError(f"skill indices must lie in [0, {self.n_skills})")
         self._step += 1
         adam = adam_scalars(self._step, self.cfg.lr, self.cfg.betas).to(self.device)
         out = self._update_fn(

@@ -112,6 +112,8 @@ def test_equal_seeds_give_identical_updates() -> None:
     for batch in batches:
         assert a.update(batch) == b.update(batch)
     _assert_same_state(a.state_dict(), b.state_dict())
+    with pytest.raises(ValueError, match="skill indices"):
+        a.update({**batches[0], "action": batches[0]["action"] + 6})
 
 
 def test_state_dict_round_trip_resumes_bit_identically() -> None:

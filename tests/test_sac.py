@@ -64,7 +64,8 @@ def _train(learner: SACLearner, env_steps: int, seed: int = 0, random_steps: int
             action = learner.act(obs, skill if k else None, deterministic=False)
         next_obs, reward, truncated = env.step(action)
         # Time-limit truncation is not termination: the transition keeps bootstrapping.
-        replay.add(obs, action, reward, next_obs, terminated=False, **({"skill": skill} if k else {}))
+        replay.add(obs, action, reward, next_obs, terminated=False,
+                   **({"skill": skill} if k else {}))
         obs = next_obs
         if truncated:
             skill = int(rng.integers(k)) if k else 0
@@ -209,7 +210,7 @@ def test_squashed_gaussian_log_prob_matches_torch_distributions() -> None:
     torch.testing.assert_close(log_prob, expected, rtol=1e-4, atol=1e-4)
 
 
-def test_acting_checks_the_skill_argument() -> None:
+def test_skill_arguments_are_checked() -> None:
     obs = np.zeros(LAYOUT.flat_dim, np.float32)
     plain = SACLearner(LAYOUT, 3, 0, FAST, seed=0)
     skilled = SACLearner(LAYOUT, 3, 2, FAST, seed=0)
@@ -223,6 +224,9 @@ def test_acting_checks_the_skill_argument() -> None:
         skilled.act(obs, 2, deterministic=True)
     first, second = (skilled.act(obs, 1, False, np.random.default_rng(4)) for _ in range(2))
     np.testing.assert_array_equal(first, second)  # the noise comes from the given generator
+    batch = _batches(1, k=2)[0]
+    with pytest.raises(ValueError, match="skill indices"):
+        skilled.update({**batch, "skill": batch["skill"] + 2})
 
 
 @pytest.mark.skipif(shutil.which("g++") is None and shutil.which("c++") is None,

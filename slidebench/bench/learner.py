@@ -45,7 +45,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--updates", type=int, default=200,
                         help="timed updates per contender and round (default: %(default)s)")
     parser.add_argument("--rounds", type=int, default=5,
-                        help="interleaved timing rounds; the best is reported (default: %(default)s)")
+                        help="interleaved timing rounds; the best is reported "
+                             "(default: %(default)s)")
     parser.add_argument("--dqn-actions", type=int, default=64,
                         help="skills the DQN chooses among (default: %(default)s)")
     parser.add_argument("--no-compile", action="store_true", help="skip the compiled learners")
@@ -222,9 +223,10 @@ def _sb3(algo: str, n_actions: int, seed: int) -> _Contender:
         def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict]:
             return np.zeros(LAYOUT.flat_dim, np.float32), 0.0, False, False, {}
 
-    common: dict[str, Any] = dict(learning_rate=3e-4, buffer_size=_REPLAY_SIZE, batch_size=BATCH, gamma=0.99,
-                  tau=0.005, learning_starts=0, device="cpu", seed=seed,
-                  policy_kwargs=dict(features_extractor_class=Encoder, net_arch=[HIDDEN, HIDDEN]))
+    common: dict[str, Any] = dict(
+        learning_rate=3e-4, buffer_size=_REPLAY_SIZE, batch_size=BATCH, gamma=0.99, tau=0.005,
+        learning_starts=0, device="cpu", seed=seed,
+        policy_kwargs=dict(features_extractor_class=Encoder, net_arch=[HIDDEN, HIDDEN]))
     model: DQN | SAC
     if discrete:
         model = DQN("MlpPolicy", SpacesOnly(), target_update_interval=1, **common)
