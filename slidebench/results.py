@@ -1,0 +1,167 @@
+"""Sweep results on disk -> pandas, and the small run-directory helpers the sweep runner shares.
+
+Layout (written by `python -m slidebench.sweep`):
+
+    <root>/<sweep>/<method>/<task>/<variant>/seed<k>/     one run (the contract of slidebench/run.py)
+    <root>/<sweep>/<method>/<family>/<variant>/seed<k>/   a shared pre-training job (no eval rows)
+
+`load(root)` is the one data contract the figures read: one row per evaluation, columns
+`RESULT_COLUMNS`. `runs(root)` is one row per run directory (its status, for tables and checks).
+This module reads files only: no torch, no MuJoCo, nothing from slidebench.methods.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+RESULT_COLUMNS = ("sweep", "method", "task", "variant", "seed", "iteration", "average_return",
+                  "std_return", "episodes", "status")
+RUN_COLUMNS = ("sweep", "method", "task", "variant", "seed", "status", "evaluations", "last_iteration",
+               "final_return", "error", "path")
+LOCK_NAME = ".lock"
+
+
+@dataclass(frozen=True)
+class RunKey:
+    """Where a run directory sits in the layout."""
+
+    sweep: str
+    method: str
+    task: str
+    variant: str
+    seed: int
+
+
+def status(path: Path) -> str:
+    """A run directory's state: complete | running | failed (from status.json) or pending (none).
+
+    "running" means started and not complete: live, or interrupted and resumable.
+    """
+    try:
+        return str(json.loads((path / "status.json").read_text()).get("state", "pending"))
+    except (FileNotFoundError, json.JSONDecodeError):
+        return "pending"
+
+
+def status_info(path: Path) -> dict[str, object]:
+    """The whole status.json (empty if there is none yet)."""
+    try:
+        return dict(json.loads((path / "status.json").read_text()))
+    except (FileNotFoundError, json.JSONDecodeError):
+        return {}
+
+
+def complete_lines(path: Path) -> list[str]:
+    """The lines of a file that were written whole (a line still being appended is left out)."""
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        return []
+    lines = text.split("\n")
+    return [line for line in lines[:-1] if line]   # the last piece has no newline yet
+
+
+def read_eval(path: Path) -> pd.DataFrame:
+    """eval.csv of one run directory as a frame (iteration, average_return, std_return, episodes)."""
+    lines = complete_lines(path / "eval.csv")
+    columns = ["iteration", "average_return", "std_return", "episodes"]
+    if len(lines) <= 1:
+        return pd.DataFrame({c: pd.Series(dtype="int64" if c in ("iteration", "episodes") else "float64")
+                             for c in columns})
+    rows = [line.split(",") for line in lines[1:]]
+    frame = pd.DataFrame(rows, columns=lines[0].split(","))[columns]
+    return frame.astype({"iteration": "int64", "average_return": "float64", "std_return": "float64",
+                         "episodes": "int64"})
+
+
+def run_dirs(root: str | Path) -> list[tuple[RunKey, Path]]:
+    """Every run directory under a results root, sorted by its place in the layout."""
+    found = []
+    for path in Path(root).glob("*/*/*/*/seed*"):
+        sweep, method, task, variant = path.parts[-5:-1]
+        seed = path.name[len("seed"):]
+        if not path.is_dir() or not seed.isdigit() or sweep.startswith("."):
+            continue
+        found.append((RunKey(sweep, method, task, variant, int(seed)), path))
+    return sorted(found, key=lambda item: (item[0].sweep, item[0].method, item[0].task,
+                                           item[0].variant, item[0].seed))
+
+
+def load(root: str | Path = "results", sweep: str | None = None) -> pd.DataFrame:
+    """All evaluations under a results root, long form: one row per (run, evaluation).
+
+    Columns: `RESULT_COLUMNS` (sweep, method, task, variant, seed, iteration, average_return,
+    std_return, episodes, status). `status` is the run's (see `status`): filter on "complete" for
+    final figures. Pre-training jobs have no evaluations, so they add no rows.
+    """
+    frames = []
+    for key, path in run_dirs(root):
+        if sweep is not None and key.sweep != sweep:
+            continue
+        evals = read_eval(path)
+        if evals.empty:
+            continue
+        for column, value in (("sweep", key.sweep), ("method", key.method), ("task", key.task),
+                              ("variant", key.variant), ("seed", key.seed), ("status", status(path))):
+            evals[column] = value
+        frames.append(evals)
+    if not frames:
+        return pd.DataFrame({c: pd.Series(dtype="int64" if c in ("seed", "iteration", "episodes")
+                                          else "float64" if "return" in c else "object")
+                             for c in RESULT_COLUMNS})
+    frame = pd.concat(frames, ignore_index=True)
+    return frame[list(RESULT_COLUMNS)].astype({"seed": "int64"})
+
+
+def runs(root: str | Path = "results", sweep: str | None = None) -> pd.DataFrame:
+    """One row per run directory: `RUN_COLUMNS` (status, evaluations so far, final return, error)."""
+    rows = []
+    for key, path in run_dirs(root):
+        if sweep is not None and key.sweep != sweep:
+            continue
+        evals = read_eval(path)
+        info = status_info(path)
+        rows.append({**vars(key), "status": status(path), "evaluations": len(evals),
+                     "last_iteration": int(evals.iteration.iloc[-1]) if len(evals) else None,
+                     "final_return": float(evals.average_return.iloc[-1]) if len(evals) else None,
+                     "error": info.get("error"), "path": str(path)})
+    return pd.DataFrame(rows, columns=list(RUN_COLUMNS))
+
+
+@contextlib.contextmanager
+def run_lock(path: Path) -> Iterator[None]:
+    """Hold the run directory's lock while writing it (waits while another process holds it).
+
+    A sweep killed with -9 can leave its runs going (submitit's local jobs outlive it); the same
+    command started again must not write the same directory twice at once. The lock is an
+    flock: the kernel drops it when its holder dies, so a crash never leaves it stale.
+    """
+    path.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path / LOCK_NAME, os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)
+
+
+def is_locked(path: Path) -> bool:
+    """Whether a live process holds this run directory's lock right now."""
+    if not (path / LOCK_NAME).is_file():
+        return False
+    fd = os.open(path / LOCK_NAME, os.O_RDWR)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return True
+    finally:
+        os.close(fd)
+    return False

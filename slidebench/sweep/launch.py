@@ -1,0 +1,322 @@
+"""Running a planned sweep through submitit: the job callable, the executors, the live status.
+
+launcher=local  submitit.LocalExecutor: one process per run, at most `local.max_parallel` at once
+                (default: one per core), torch and BLAS threads 1 per run.
+launcher=slurm  submitit's Slurm executor: each batch of ready runs is one job array; a run that
+                is preempted or hits its time limit checkpoints, is requeued and resumes.
+launcher=debug  submitit.DebugExecutor: runs execute in this process, one after the other.
+
+The sweep process submits a run once the pre-training job it needs is complete (a dependency,
+not a repeat), shows done / running / failed / pending counts with an ETA, reports each failure
+with its error and log, finishes the other runs, and returns the failures.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import shutil
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import submitit
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TaskProgressColumn, TextColumn, TimeElapsedColumn
+
+from slidebench import results
+from slidebench.run import RunDir, run
+from slidebench.sweep.plan import PlannedRun, check_conflicts, disk_state
+from slidebench.sweep.spec import Sweep, SweepError
+
+THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+
+
+class RunJob(submitit.helpers.Checkpointable):
+    """One planned run as a submitit job.
+
+    Requeued after a timeout or preemption (submitit calls `checkpoint`, which resubmits this
+    same callable), it starts again and `slidebench.run.run` resumes from the run directory's last
+    checkpoint, exactly; a run already complete returns at once. The run directory's lock keeps
+    a second process (e.g. one started by a rerun after the sweep was killed) from writing it
+    at the same time.
+    """
+
+    def __init__(self, cfg: dict[str, Any], imports: tuple[str, ...] = ()) -> None:
+        self.cfg, self.imports = cfg, imports
+
+    def __call__(self) -> str:
+        for module in self.imports:      # registers methods defined outside slidebench
+            importlib.import_module(module)
+        path = Path(self.cfg["run_dir"])
+        with results.run_lock(path):
+            try:
+                return str(run(self.cfg))
+            except Exception as err:
+                RunDir(path).write_status("failed", error=f"{type(err).__name__}: {err}")
+                raise
+
+
+def cores() -> int:
+    """CPU cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:   # not Linux
+        return os.cpu_count() or 1
+
+
+def make_executor(sweep: Sweep) -> submitit.Executor:
+    """The submitit executor of the sweep's launcher; job files and logs go to <root>/.submitit/."""
+    folder = sweep.root / ".submitit" / "%j"
+    if sweep.launcher == "debug":
+        return submitit.DebugExecutor(folder)
+    if sweep.launcher == "local":
+        executor = submitit.LocalExecutor(folder)
+        executor.update_parameters(timeout_min=sweep.local.timeout_min)
+        return executor
+    if shutil.which("sbatch") is None:
+        raise SweepError("launcher=slurm: sbatch is not on PATH (no Slurm client here); valid "
+                         "launchers here: local, debug")
+    s = sweep.slurm
+    executor = submitit.AutoExecutor(folder, cluster="slurm", slurm_max_num_timeout=s.max_num_timeout)
+    params: dict[str, Any] = {
+        "name": f"slidebench-{sweep.name}", "timeout_min": s.timeout_min,
+        "cpus_per_task": s.cpus_per_task, "mem_gb": s.mem_gb,
+        "slurm_array_parallelism": s.array_parallelism, "slurm_signal_delay_s": s.signal_delay_s}
+    if s.partition:
+        params["slurm_partition"] = s.partition
+    if s.additional_parameters:
+        params["slurm_additional_parameters"] = dict(s.additional_parameters)
+    executor.update_parameters(**params)
+    return executor
+
+
+@dataclass
+class Task:
+    """A planned run as the sweep tracks it."""
+
+    run: PlannedRun
+    state: str                   # pending | running | attached | done | failed
+    job: submitit.Job[Any] | None = None
+    error: str = ""
+    log: str = ""
+    progress: int = 0
+    skipped: bool = False        # already complete before this sweep started
+
+
+def _last_line(path: Path) -> str:
+    try:
+        with open(path, "rb") as f:
+            f.seek(0, os.SEEK_END)
+            f.seek(max(0, f.tell() - 4096))
+            lines = f.read().split(b"\n")
+    except FileNotFoundError:
+        return ""
+    return lines[-2].decode(errors="replace") if len(lines) >= 2 else ""
+
+
+def read_progress(run: PlannedRun) -> int:
+    """Iterations this job has done so far, from its metrics.jsonl (0 if it has not started)."""
+    line = _last_line(run.path / "metrics.jsonl")
+    try:
+        last = json.loads(line)
+    except json.JSONDecodeError:
+        return 0
+    phase = "pretrain" if run.kind == "pretrain" else "target"
+    if last.get("phase") == phase:
+        return min(run.total, int(last.get("iteration", 0)))
+    return run.total if phase == "pretrain" else 0
+
+
+def _describe(err: BaseException) -> str:
+    """One line for a failed job: the exception line of its traceback."""
+    text = str(err)
+    if isinstance(err, submitit.core.utils.FailedJobError) and "-" * 22 in text:
+        trace = text.split("-" * 22)[1]
+        lines = [line for line in trace.splitlines() if line.strip()]
+        return lines[-1].strip() if lines else text.splitlines()[0]
+    if isinstance(err, submitit.core.utils.UncompletedJobError):
+        return text.splitlines()[0] if text else type(err).__name__
+    return f"{type(err).__name__}: {text.splitlines()[0] if text else ''}"
+
+
+def _fmt_seconds(seconds: float) -> str:
+    seconds = int(seconds)
+    if seconds >= 3600:
+        return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m"
+    return f"{seconds // 60}m{seconds % 60:02d}s"
+
+
+class Status:
+    """The live status: counts, iterations done, ETA; a bar on a terminal, lines otherwise."""
+
+    def __init__(self, tasks: list[Task], console: Console, every_s: float = 30.0) -> None:
+        self.tasks, self.console, self.every_s = tasks, console, every_s
+        self.started = time.time()
+        self.at_start = sum(t.progress for t in tasks)
+        self.last_line = 0.0
+        self.progress: Progress | None = None
+        if console.is_terminal:
+            self.progress = Progress(TextColumn("{task.description}"), BarColumn(),
+                                     TaskProgressColumn(), TimeElapsedColumn(),
+                                     TextColumn("ETA {task.fields[eta]}"), console=console,
+                                     transient=False)
+            self.bar = self.progress.add_task("", total=1, eta="?")
+
+    def counts(self) -> dict[str, int]:
+        out = {"done": 0, "running": 0, "failed": 0, "pending": 0}
+        for t in self.tasks:
+            out["running" if t.state == "attached" else t.state] += 1
+        return out
+
+    def eta(self) -> str:
+        done = sum(t.progress for t in self.tasks)
+        total = sum(t.run.total if t.state != "failed" else t.progress for t in self.tasks)
+        rate = (done - self.at_start) / max(time.time() - self.started, 1e-9)
+        if done >= total:
+            return "0m00s"
+        return _fmt_seconds((total - done) / rate) if rate > 0 else "?"
+
+    def line(self) -> str:
+        c = self.counts()
+        return (f"{c['done']}/{len(self.tasks)} done, {c['running']} running, {c['failed']} failed, "
+                f"{c['pending']} pending")
+
+    def update(self, force: bool = False) -> None:
+        done = sum(t.progress for t in self.tasks)
+        total = sum(t.run.total if t.state != "failed" else t.progress for t in self.tasks)
+        if self.progress is not None:
+            self.progress.update(self.bar, description=self.line(), completed=done,
+                                 total=max(total, 1), eta=self.eta())
+        elif force or time.time() - self.last_line >= self.every_s:
+            self.last_line = time.time()
+            self.console.print(f"[sweep] {self.line()}, {100 * done / max(total, 1):.0f}% of "
+                               f"iterations, elapsed {_fmt_seconds(time.time() - self.started)}, "
+                               f"ETA {self.eta()}", highlight=False)
+
+    def event(self, text: str) -> None:
+        self.console.print(text, highlight=False)
+
+    def __enter__(self) -> Status:
+        if self.progress is not None:
+            self.progress.start()
+        self.update(force=True)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.update(force=True)
+        if self.progress is not None:
+            self.progress.stop()
+
+
+def _initial(run: PlannedRun) -> Task:
+    state = disk_state(run)
+    task = Task(run, {"complete": "done", "running": "attached"}.get(state, "pending"))
+    task.skipped = state == "complete"
+    task.progress = run.total if task.state == "done" else read_progress(run)
+    return task
+
+
+def _finish(task: Task, status: Status, err: BaseException | None) -> None:
+    if err is None and results.status(task.run.path) != "complete":
+        err = RuntimeError(f"the job ended but {task.run.path}/status.json is not complete")
+    if err is None:
+        task.state, task.progress = "done", task.run.total
+        seconds = results.status_info(task.run.path).get("seconds")
+        status.event(f"done     {task.run.name}" + (f" ({seconds} s)" if seconds is not None else ""))
+        return
+    task.state, task.error = "failed", _describe(err)
+    if task.job is not None and not isinstance(task.job, submitit.DebugJob):
+        task.log = str(task.job.paths.stderr)
+    status.event(f"FAILED   {task.run.name}: {task.error}\n         log: {task.log or 'above (in-process)'}")
+
+
+def _poll(tasks: list[Task], status: Status, debug: bool) -> None:
+    by_run = {id(t.run): t for t in tasks}
+    for task in tasks:
+        if task.state == "running" and task.job is not None:
+            # debug: exception() runs the job here (DebugJob.done() would open pdb on an error)
+            if debug or task.job.done():
+                _finish(task, status, task.job.exception())
+            else:
+                task.progress = max(task.progress, read_progress(task.run))
+        elif task.state == "attached":
+            if results.is_locked(task.run.path):
+                task.progress = max(task.progress, read_progress(task.run))
+            elif results.status(task.run.path) == "complete":
+                task.state, task.progress = "done", task.run.total
+                status.event(f"done     {task.run.name} (finished by an earlier sweep's job)")
+            else:
+                task.state = "pending"
+        elif task.state == "pending" and task.run.needs is not None:
+            need = by_run[id(task.run.needs)]
+            if need.state == "failed":
+                task.state = "failed"
+                task.error = f"its pre-training {need.run.name} failed"
+                status.event(f"FAILED   {task.run.name}: {task.error}")
+
+
+def _ready(tasks: list[Task]) -> list[Task]:
+    by_run = {id(t.run): t for t in tasks}
+    return [t for t in tasks if t.state == "pending"
+            and (t.run.needs is None or by_run[id(t.run.needs)].state == "done")]
+
+
+def _submit(executor: submitit.Executor, ready: Sequence[Task], array: bool) -> None:
+    jobs_of = [RunJob(t.run.to_run_config(), t.run.imports) for t in ready]
+    if array and len(ready) > 1:
+        with executor.batch():
+            jobs = [executor.submit(job) for job in jobs_of]
+    else:
+        jobs = [executor.submit(job) for job in jobs_of]
+    for task, job in zip(ready, jobs, strict=True):
+        task.job, task.state = job, "running"
+
+
+def execute(sweep: Sweep, plan: list[PlannedRun], console: Console | None = None,
+            poll_s: float | None = None) -> list[Task]:
+    """Run every job of the plan that is not complete yet; returns the tasks with their outcome."""
+    console = console or Console(markup=False, highlight=False, soft_wrap=True)
+    check_conflicts(plan)
+    executor = make_executor(sweep)
+    for var in THREAD_VARS:      # inherited by local and Slurm jobs: one thread per run
+        os.environ.setdefault(var, "1")
+    debug = sweep.launcher == "debug"
+    slots = {"debug": 1, "local": sweep.local.max_parallel or cores(), "slurm": sys.maxsize}
+    capacity = slots[sweep.launcher]
+    poll_s = poll_s if poll_s is not None else {"debug": 0.0, "local": 1.0, "slurm": 5.0}[sweep.launcher]
+    tasks = [_initial(run) for run in plan]
+    skipped = sum(t.skipped for t in tasks)
+    if skipped:
+        console.print(f"[sweep] {skipped} of {len(tasks)} jobs already complete: skipped", highlight=False)
+    attached = sum(t.state == "attached" for t in tasks)
+    if attached:
+        console.print(f"[sweep] {attached} jobs are being run by another process (an earlier "
+                      "sweep's job): waiting for them", highlight=False)
+    try:
+        with Status(tasks, console) as status:
+            while True:
+                _poll(tasks, status, debug)
+                busy = sum(t.state in ("running", "attached") for t in tasks)
+                ready = _ready(tasks)[:max(0, capacity - busy)]
+                if ready:
+                    _submit(executor, ready, array=sweep.launcher == "slurm")
+                    if debug:
+                        status.event(f"start    {ready[0].run.name}")
+                if not any(t.state in ("pending", "running", "attached") for t in tasks):
+                    break
+                status.update()
+                if not ready:
+                    time.sleep(poll_s)
+    except KeyboardInterrupt:
+        live = [t for t in tasks if t.state == "running" and t.job is not None and not debug]
+        for t in live:
+            t.job.cancel(check=False)  # type: ignore[union-attr]
+        console.print(f"[sweep] interrupted: cancelled {len(live)} running jobs; the same command "
+                      "resumes them from their checkpoints", highlight=False)
+        raise
+    return tasks

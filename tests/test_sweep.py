@@ -1,0 +1,465 @@
+"""The sweep runner: sweep files, bad input, pre-training reuse, failures, kill -9 and resume.
+
+Most tests use two small example adapters registered here (one pre-trains, one does not), so the
+runner is tested on its own at a tiny budget; the sweep files themselves are checked for their
+grids, and one test runs real SLIDE through `python -m slidebench.sweep`. Worker processes
+(launcher=local, the kill tests) import this module to get the examples registered: it is on
+PYTHONPATH for them and its name is in each job's `imports`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+from hydra.core.config_store import ConfigStore
+
+from slidebench import methods, results
+from slidebench.methods.protocol import EnvInfo, Episode, Phase, Transition
+from slidebench.sweep import launch, load_sweep
+from slidebench.sweep.__main__ import main, prepare
+from slidebench.sweep.spec import SweepError, sweeps_dir
+
+TESTS = Path(__file__).resolve().parent
+ALL_METHODS = ["slide", "sac", "hrl", "diayn", "dads", "uniform"]
+TARGETS = ["PushEnv-A", "PushEnv-B", "PushEnv-C", "TidyEnv-A", "TidyEnv-B", "TidyEnv-C"]
+TINY = ["budget.pretrain_iters=20", "budget.target_iters=20", "budget.eval_every=20",
+        "budget.eval_episodes=1", "budget.checkpoint_every=20"]
+
+
+class ExampleFlat:
+    """No pre-training: uniform random actions (like tests/test_run.py's ExampleRandom)."""
+
+    pretrains = False
+
+    def __init__(self, info: EnvInfo, cfg: Mapping[str, Any], seed: int, device: str = "cpu"):
+        if cfg.get("scale_actions", 1.0) <= 0:
+            raise ValueError(f"method.scale_actions: got {cfg['scale_actions']}, expected > 0")
+        self.info, self.rng = info, np.random.default_rng(seed)
+        self.scale = float(cfg.get("scale_actions", 1.0))
+        self.fail = bool(cfg.get("fail", False))
+
+    def begin_episode(self, phase: Phase, rng: np.random.Generator) -> None:
+        return None
+
+    def act(self, obs: np.ndarray, phase: Phase, explore: bool) -> np.ndarray:
+        if self.fail and phase == "target" and explore:
+            raise RuntimeError("example failure on purpose")
+        return self.scale * self.rng.uniform(self.info.action_low, self.info.action_high)
+
+    def current_skill(self) -> int | None:
+        return None
+
+    def observe(self, transition: Transition, phase: Phase) -> dict[str, float]:
+        return {}
+
+    def end_episode(self, episode: Episode, phase: Phase) -> dict[str, float]:
+        return {}
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"rng": self.rng.bit_generator.state}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        self.rng.bit_generator.state = state["rng"]
+
+    def skills_state_dict(self) -> dict[str, Any]:
+        return {}
+
+    def load_skills(self, state: Mapping[str, Any]) -> None:
+        pass
+
+
+class ExampleSkills(ExampleFlat):
+    """Pre-trains: a 'skill' (an action bias) learned from pre-training rewards steers the target
+    stage, so a target run's curve depends on which skills.pt it loaded."""
+
+    pretrains = True
+
+    def __init__(self, info: EnvInfo, cfg: Mapping[str, Any], seed: int, device: str = "cpu"):
+        super().__init__(info, cfg, seed, device)
+        self.learned = 0.0
+
+    def act(self, obs: np.ndarray, phase: Phase, explore: bool) -> np.ndarray:
+        action = super().act(obs, phase, explore)
+        bias = np.tanh(self.learned) * 0.5 * (self.info.action_high - self.info.action_low)
+        return np.clip(0.5 * action + bias, self.info.action_low, self.info.action_high)
+
+    def end_episode(self, episode: Episode, phase: Phase) -> dict[str, float]:
+        if phase == "pretrain":
+            self.learned += float(episode.rewards.sum()) + float(self.rng.normal())
+        return {"learned": self.learned}
+
+    def state_dict(self) -> dict[str, Any]:
+        return {**super().state_dict(), "learned": self.learned}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        super().load_state_dict(state)
+        self.learned = state["learned"]
+
+    def skills_state_dict(self) -> dict[str, Any]:
+        return {"learned": self.learned}
+
+    def load_skills(self, state: Mapping[str, Any]) -> None:
+        self.learned = float(state["learned"])
+
+
+methods.register("example-flat")(ExampleFlat)
+methods.register("example-skills")(ExampleSkills)
+for _name in ("example-flat", "example-skills"):
+    ConfigStore.instance().store(group="method", name=_name,
+                                 node={"name": _name, "scale_actions": 1.0, "fail": False})
+
+
+def write_sweep(folder: Path, name: str = "mini", **fields: Any) -> Path:
+    """A sweep file over the example methods (fields override the defaults)."""
+    spec: dict[str, Any] = {"methods": ["example-skills", "example-flat"],
+                            "tasks": ["PushEnv-A", "TidyEnv-B"], "seeds": [0], "overrides": TINY,
+                            "defaults": {"scale": "smoke", "launcher": "debug"}}
+    spec.update(fields)
+    path = folder / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(spec))
+    return path
+
+
+def curves(root: Path) -> dict[str, str]:
+    """eval.csv of every run directory under root, by its place in the layout."""
+    return {str(p.relative_to(root)): (p / "eval.csv").read_text()
+            for _, p in results.run_dirs(root)}
+
+
+# --- the sweep files -------------------------------------------------------------------------
+
+def _load_file(name: str, *args: str):
+    return load_sweep(sweeps_dir() / name, args, methods=ALL_METHODS, tasks=TARGETS,
+                      scales=["mini", "paper", "smoke"])
+
+
+def test_comparison_grid_is_every_method_task_and_five_seeds() -> None:
+    sweep = _load_file("comparison.yaml")
+    assert sweep.methods == tuple(ALL_METHODS)
+    assert sweep.tasks == tuple(TARGETS)
+    assert sweep.seeds == (0, 1, 2, 3, 4)
+    assert list(sweep.variants) == ["default"]
+    assert (sweep.scale, sweep.launcher) == ("paper", "local")
+    small = _load_file("comparison.yaml", "scale=smoke", "seeds=[0]", "launcher=debug")
+    assert (small.scale, small.seeds, small.launcher) == ("smoke", (0,), "debug")
+
+
+@pytest.mark.parametrize("name, variants, key", [
+    ("ablation_skills.yaml", {"K1": "1", "K4": "4", "K16": "16", "K64": "64", "K256": "256"},
+     "method.n_skills"),
+    ("ablation_entropy.yaml", {f"H{h}": f"{h}.0" for h in range(1, 6)},
+     "++method.generator_learner.target_entropy"),
+])
+def test_ablation_axes(name: str, variants: dict[str, str], key: str) -> None:
+    sweep = _load_file(name)
+    assert (sweep.methods, sweep.tasks, len(sweep.seeds)) == (("slide",), ("PushEnv-A",), 5)
+    assert {v: ov for v, ov in sweep.variants.items()} == {v: (f"{key}={x}",) for v, x in variants.items()}
+
+
+def test_ablation_terms_drops_each_term_once() -> None:
+    sweep = _load_file("ablation_terms.yaml")
+    assert sweep.variants["full"] == ()
+    dropped = {ov for v, ovs in sweep.variants.items() if v != "full" for ov in ovs}
+    assert dropped == {f"++method.generator_learner.use_{t}=false"
+                       for t in ("inter_skill_diversity", "intra_skill_diversity", "feasibility")}
+
+
+def test_axes_multiply_and_cli_selects(tmp_path: Path) -> None:
+    path = write_sweep(tmp_path, axes={"a": {"x": ["budget.eval_every=10"], "y": []},
+                                       "b": {"p": [], "q": ["budget.eval_episodes=2"]}})
+    sweep = load_sweep(path, ["variants=[x-q]"], methods=["example-flat", "example-skills"],
+                       tasks=TARGETS, scales=["smoke"])
+    assert list(sweep.variants) == ["x-q"]
+    assert sweep.variants["x-q"] == ("budget.eval_every=10", "budget.eval_episodes=2")
+
+
+# --- bad input: one clear error, nothing run -------------------------------------------------
+
+BAD_CLI = [
+    (["methods=[slidee]"], "unknown method 'slidee'; valid: .*example-flat"),
+    (["methods=[]"], "methods: expected a non-empty list"),
+    (["tasks=[PushEnv-Z]"], "unknown target task 'PushEnv-Z'; valid: PushEnv-A"),
+    (["tasks=[PushEnv]"], "unknown target task 'PushEnv'"),
+    (["seeds=[-1]"], "seeds: expected a non-empty list of non-negative integers"),
+    (["seeds=[0,0]"], "seeds repeated"),
+    (["seeds=[a]"], "seeds: expected"),
+    (["seeds=[true]"], "seeds: expected"),
+    (["scale=huge"], "unknown scale 'huge'; valid: mini, paper, smoke"),
+    (["launcher=kubernetes"], "unknown launcher 'kubernetes'; valid: local, slurm, debug"),
+    (["variants=[K7]"], "unknown variant 'K7'; valid: default"),
+    (["local.max_parallel=many"], "local.max_parallel: got 'many', expected an integer"),
+    (["local.nope=1"], "local: unknown key"),
+    (["slurm.partion=gpu"], "slurm: unknown key.*'partion'.*allowed: partition"),
+    (["slurm.mem_gb=-4"], "slurm.mem_gb: got -4"),
+    (["slurm=gpu"], "slurm: set one field"),
+    (["seed=3"], "'seed' is set by the sweep itself.*seeds="),
+    (["task=PushEnv-B"], "'task' is set by the sweep itself.*tasks="),
+    (["run_dir=/tmp/x"], "'run_dir' is set by the sweep itself.*results_dir="),
+    (["justaword"], "expected key=value"),
+    (["lancher=local"], "override 'lancher=local' is not valid.*lancher.*sweep keys: methods"),
+    (["budget.target_iters=lots"], "budget.target_iters: got 'lots', expected an integer"),
+    (["budget.target_iters=0"], "budget.target_iters: got 0"),
+    (["device=tpu"], "device: got 'tpu'"),
+    (["method.scale_actions=-1"], "method 'example-\\w+', variant 'default': .*scale_actions"),
+    (["budget.eval_episodes=2", "local.max_parallel=1"], ""),   # valid: must not error
+]
+
+
+@pytest.mark.parametrize("words, message", BAD_CLI)
+def test_bad_command_line_fails_before_anything_runs(tmp_path: Path, words: list[str],
+                                                      message: str) -> None:
+    path = write_sweep(tmp_path)
+    if not message:
+        prepare(str(path), [f"results_dir={tmp_path / 'out'}", *words])
+        return
+    with pytest.raises(SweepError, match=message):
+        prepare(str(path), [f"results_dir={tmp_path / 'out'}", *words])
+    assert not (tmp_path / "out").exists()
+
+
+BAD_FILES = [
+    ({"metods": ["slide"]}, "unknown sweep key.*metods; valid: description, methods"),
+    ({"defaults": {"scale": "smoke", "lancher": "debug"}}, "unknown key.*defaults.lancher"),
+    ({"defaults": "smoke"}, "defaults: expected a mapping"),
+    ({"tasks": "TidyEnv-Q"}, "unknown target task 'TidyEnv-Q'"),
+    ({"seeds": None}, "the grid needs seeds"),
+    ({"axes": {"k": {"bad name": []}}}, "variant name 'bad name'"),
+    ({"axes": {"k": {}}}, "axes.k: expected a non-empty mapping"),
+    ({"axes": {"k": {"x": ["method.n_skills"]}}}, "expected a run-config override 'key=value'"),
+    ({"axes": {"k": {"x": ["method=slide"]}}}, "'method' is set by the sweep itself"),
+    ({"axes": {"k": {"x": ["method.not_a_key=3"]}}}, "variant 'x': override 'method.not_a_key=3'"),
+    ({"overrides": "budget.target_iters=10"}, "overrides: expected a list"),
+    ({"overrides": ["budget.eval_episodes=0"]}, "budget.eval_episodes: got 0"),
+    ({"methods": ["example-flat", "example-flat"]}, "names repeated"),
+]
+
+
+@pytest.mark.parametrize("fields, message", BAD_FILES)
+def test_bad_sweep_file_fails_before_anything_runs(tmp_path: Path, fields: dict[str, Any],
+                                                   message: str) -> None:
+    path = write_sweep(tmp_path, **fields)
+    assert main([str(path), f"results_dir={tmp_path / 'out'}"]) == 2
+    with pytest.raises(SweepError, match=message):
+        prepare(str(path), [f"results_dir={tmp_path / 'out'}"])
+    assert not (tmp_path / "out").exists()
+
+
+def test_missing_file_and_unparsable_yaml(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    assert main([str(tmp_path / "nope.yaml")]) == 2
+    assert "not found; the sweeps: sweeps/ablation_entropy.yaml" in capsys.readouterr().err
+    (tmp_path / "broken.yaml").write_text("methods: [slide\n")
+    with pytest.raises(SweepError, match="not valid YAML"):
+        prepare(str(tmp_path / "broken.yaml"), [])
+
+
+def test_method_without_config_is_named(tmp_path: Path) -> None:
+    methods.register("example-noconf")(ExampleFlat)
+    with pytest.raises(SweepError, match="'example-noconf' is registered but has no config"):
+        prepare(str(write_sweep(tmp_path, methods=["example-noconf"])), [])
+
+
+def test_slurm_without_sbatch_is_a_clear_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("PATH", str(tmp_path))
+    sweep, plan = prepare(str(write_sweep(tmp_path)), ["launcher=slurm", f"results_dir={tmp_path}"])
+    with pytest.raises(SweepError, match="sbatch is not on PATH"):
+        launch.execute(sweep, plan)
+
+
+# --- running ---------------------------------------------------------------------------------
+
+def test_dry_run_prints_the_table_and_runs_nothing(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    path = write_sweep(tmp_path, seeds=[0, 1])
+    out = tmp_path / "out"
+    assert main([str(path), f"results_dir={out}", "--dry-run"]) == 0
+    text = capsys.readouterr().out
+    assert "4 pre-training jobs shared by 4 target runs" in text
+    assert "12 jobs: 12 pending" in text
+    assert not out.exists()
+
+
+def test_debug_sweep_layout_reuse_load_and_skip(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    path = write_sweep(tmp_path, seeds=[0, 1])
+    out = tmp_path / "out"
+    assert main([str(path), f"results_dir={out}"]) == 0
+    root = out / "mini"
+    for seed in (0, 1):
+        for family, task in (("PushEnv", "PushEnv-A"), ("TidyEnv", "TidyEnv-B")):
+            pre = root / "example-skills" / family / "default" / f"seed{seed}"
+            assert results.status(pre) == "complete" and (pre / "skills.pt").is_file()
+            assert results.read_eval(pre).empty            # pre-training jobs log no evaluations
+            target = root / "example-skills" / task / "default" / f"seed{seed}"
+            assert yaml.safe_load((target / "config.yaml").read_text())["pretrained"] == \
+                str(pre / "skills.pt")
+            phases = {json.loads(line)["phase"] for line in (target / "metrics.jsonl").open()}
+            assert phases == {"target"}                     # it did not pre-train again
+            flat = root / "example-flat" / task / "default" / f"seed{seed}"
+            assert results.status(flat) == "complete"
+    frame = results.load(out)
+    assert list(frame.columns) == list(results.RESULT_COLUMNS)
+    assert len(frame) == 2 * 2 * 2 * 2                      # methods x tasks x seeds x evaluations
+    assert set(frame.status) == {"complete"} and set(frame.iteration) == {0, 20}
+    assert set(frame.variant) == {"default"} and set(frame.sweep) == {"mini"}
+    for _, group in frame.groupby(["method", "task", "seed"]):
+        assert list(group.iteration) == [0, 20]
+    before = {p: (p / "eval.csv").stat().st_mtime_ns for _, p in results.run_dirs(out)}
+    capsys.readouterr()
+    assert main([str(path), f"results_dir={out}"]) == 0
+    assert "12 of 12 jobs already complete: skipped" in capsys.readouterr().out
+    assert before == {p: (p / "eval.csv").stat().st_mtime_ns for _, p in results.run_dirs(out)}
+    assert main([str(path), f"results_dir={out}", "--dry-run"]) == 0
+    assert "12 jobs: 12 complete" in capsys.readouterr().out
+
+
+def test_failed_runs_are_reported_and_the_rest_finish(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture) -> None:
+    path = write_sweep(tmp_path, tasks=["PushEnv-A"],
+                       axes={"mode": {"ok": [], "broken": ["method.fail=true"]}})
+    out = tmp_path / "out"
+    assert main([str(path), f"results_dir={out}"]) == 1
+    text = capsys.readouterr().out
+    assert "RuntimeError: example failure on purpose" in text
+    status = results.runs(out).set_index(["method", "task", "variant"]).status
+    assert (status.xs("ok", level="variant") == "complete").all()
+    broken = status.xs("broken", level="variant")
+    assert (broken.drop(index=["PushEnv", "TidyEnv"], level="task", errors="ignore") == "failed").all()
+    assert "example failure on purpose" in results.runs(out).error.dropna().iloc[0]
+    assert "4/6 jobs complete, 2 failed" in text
+    assert "log: above (in-process)" in text
+
+
+def test_failed_pretraining_fails_its_target_runs(tmp_path: Path, capsys: pytest.CaptureFixture,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    path = write_sweep(tmp_path, methods=["example-skills"], tasks=["PushEnv-A", "PushEnv-B"])
+    original = ExampleSkills.end_episode
+
+    def broken(self, episode: Episode, phase: Phase) -> dict[str, float]:
+        if phase == "pretrain":
+            raise RuntimeError("pre-training broke")
+        return original(self, episode, phase)
+
+    monkeypatch.setattr(ExampleSkills, "end_episode", broken)
+    assert main([str(path), f"results_dir={tmp_path / 'out'}"]) == 1
+    text = capsys.readouterr().out
+    assert "pre-training broke" in text
+    assert text.count("its pre-training example-skills/PushEnv/default/seed0 failed") >= 2
+
+
+def test_changed_config_is_refused_not_mixed(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    path = write_sweep(tmp_path, methods=["example-flat"], tasks=["PushEnv-A"])
+    out = tmp_path / "out"
+    assert main([str(path), f"results_dir={out}"]) == 0
+    capsys.readouterr()
+    assert main([str(path), f"results_dir={out}", "budget.eval_episodes=2"]) == 2
+    text = capsys.readouterr().err
+    assert "different config: budget.eval_episodes: 1 on disk, 2 now" in text
+
+
+def _sweep_process(path: Path, out: Path, launcher: str, log: Path) -> subprocess.Popen:
+    """The sweep CLI in a process of its own, with the example methods registered."""
+    code = ("import sys, test_sweep; from slidebench.sweep.__main__ import main; "
+            "sys.exit(main(sys.argv[1:]))")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")])}
+    with open(log, "w") as f:   # a file, not a pipe: jobs outliving a killed sweep may inherit it
+        return subprocess.Popen([sys.executable, "-c", code, str(path), f"results_dir={out}",
+                                 f"launcher={launcher}"], env=env, stdout=f, stderr=subprocess.STDOUT)
+
+
+def _kill_midway(proc: subprocess.Popen, root: Path, complete: int, log: Path, timeout: float = 120) -> None:
+    """kill -9 the sweep once `complete` runs are done and another has a checkpoint but is not."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        states = [(results.status(p), (p / "checkpoint.pt").is_file()) for _, p in results.run_dirs(root)]
+        done = sum(s == "complete" for s, _ in states)
+        partial = any(s != "complete" and ckpt for s, ckpt in states)
+        if done >= complete and partial:
+            proc.send_signal(signal.SIGKILL)
+            proc.wait()
+            return
+        assert proc.poll() is None, f"the sweep ended before it could be killed:\n{log.read_text()}"
+        time.sleep(0.01)
+    proc.kill()
+    raise AssertionError("timed out waiting for the sweep to get midway")
+
+
+LONGER = ["budget.pretrain_iters=40", "budget.target_iters=100", "budget.eval_every=20",
+          "budget.eval_episodes=1", "budget.checkpoint_every=20"]
+
+
+@pytest.mark.parametrize("launcher", ["debug", "local"])
+def test_kill_9_then_rerun_matches_an_uninterrupted_sweep(tmp_path: Path, launcher: str) -> None:
+    """debug: the killed runs resume from their checkpoints. local: the killed sweep's jobs live
+    on (submitit's local jobs outlive it); the rerun waits for them instead of racing them."""
+    path = write_sweep(tmp_path, methods=["example-skills"], tasks=["PushEnv-A", "PushEnv-B"],
+                       overrides=LONGER, defaults={"scale": "smoke", "local": {"max_parallel": 2}})
+    reference = tmp_path / "reference"
+    assert main([str(path), f"results_dir={reference}", "launcher=debug"]) == 0
+    out, log = tmp_path / "out", tmp_path / "sweep.log"
+    _kill_midway(_sweep_process(path, out, launcher, log), out, complete=1, log=log)
+    again = _sweep_process(path, out, launcher, log)
+    assert again.wait(timeout=300) == 0, log.read_text()
+    assert curves(out) == curves(reference)
+    frame = results.load(out)
+    assert not frame.duplicated(["method", "task", "variant", "seed", "iteration"]).any()
+    assert (frame.groupby(["method", "task", "seed"]).size() == 6).all()
+    assert set(frame.status) == {"complete"}
+    if launcher == "local":
+        assert len(list((out / "mini" / ".submitit").glob("*/*_log.out"))) >= 3
+
+
+def test_a_run_held_by_another_process_is_waited_for(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture) -> None:
+    """A run directory locked by a live process (a killed sweep's job) is not written twice."""
+    path = write_sweep(tmp_path, methods=["example-flat"], tasks=["PushEnv-A"])
+    run_dir = tmp_path / "out" / "mini" / "example-flat" / "PushEnv-A" / "default" / "seed0"
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time; from pathlib import Path; "
+         "from slidebench.results import run_lock\n"
+         "with run_lock(Path(sys.argv[1])):\n print('locked', flush=True); time.sleep(3)",
+         str(run_dir)], stdout=subprocess.PIPE, text=True)
+    assert holder.stdout.readline().strip() == "locked"
+    started = time.time()
+    assert main([str(path), f"results_dir={tmp_path / 'out'}"]) == 0
+    assert time.time() - started >= 2
+    assert "1 jobs are being run by another process" in capsys.readouterr().out
+    assert holder.wait() == 0 and results.status(run_dir) == "complete"
+
+
+@pytest.mark.skipif(not (TESTS.parent / "slidebench" / "dqn.py").is_file(),
+                    reason="SLIDE needs slidebench/dqn.py")
+def test_slide_ablation_sweep_from_the_command_line(tmp_path: Path) -> None:
+    tiny = ["budget.pretrain_iters=40", "budget.target_iters=20", "budget.eval_every=20",
+            "budget.eval_episodes=1", "budget.checkpoint_every=20", "method.stage.warmup=10",
+            "method.episode_buffer=16", "++method.generator_learner.batch_size=8",
+            "++method.sac.batch_size=16", "++method.dqn.batch_size=16"]
+    result = subprocess.run(
+        [sys.executable, "-m", "slidebench.sweep", str(sweeps_dir() / "ablation_skills.yaml"),
+         "scale=smoke", "launcher=debug", "variants=[K1,K4]", "seeds=[0]",
+         f"results_dir={tmp_path}", *tiny], capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    frame = results.load(tmp_path)
+    assert set(frame.variant) == {"K1", "K4"} and set(frame.status) == {"complete"}
+    assert np.isfinite(frame.average_return).all()
+    for variant, k in (("K1", 1), ("K4", 4)):
+        cfg = yaml.safe_load((tmp_path / "ablation_skills" / "slide" / "PushEnv-A" / variant / "seed0"
+                              / "config.yaml").read_text())
+        assert cfg["method"]["n_skills"] == k
+
+
+def test_results_frame_is_what_the_figures_read(tmp_path: Path) -> None:
+    path = write_sweep(tmp_path, methods=["example-flat"], tasks=["PushEnv-A"])
+    assert main([str(path), f"results_dir={tmp_path / 'out'}"]) == 0
+    frame = results.load(tmp_path / "out")
+    assert frame.dtypes["seed"] == np.int64 and frame.dtypes["iteration"] == np.int64
+    assert pd.api.types.is_float_dtype(frame.average_return)
