@@ -130,3 +130,10 @@ def finalize_edits(model: mujoco.MjModel, data: mujoco.MjData) -> None:
     whose mean inertia scales the solver tolerance). Overwrites `data`'s state: call before the
     episode's initial state is set."""
     mujoco.mj_setConst(model, data)
+    # mj_setConst leaves model.stat as compiled; the compiler's meaninertia is the mean diagonal
+    # of the mass matrix at qpos0, and it scales the solver's tolerance.
+    data.qpos[:] = model.qpos0
+    mujoco.mj_kinematics(model, data)
+    mujoco.mj_comPos(model, data)
+    mujoco.mj_makeM(model, data)
+    model.stat.meaninertia = float(np.mean(data.M[model.M_rowadr + model.M_rownnz - 1]))

@@ -91,15 +91,16 @@ class TaskSpace:
         """The normalised dict; ValueError for a missing, unknown or out-of-domain field."""
         if not isinstance(params, Mapping):
             raise ValueError(f"{self.family} task parameters must be a dict, got {type(params).__name__}")
-        unknown = sorted(set(params) - set(self.names))
+        unknown = sorted(set(params) - set(self.names), key=repr)
         if unknown:
             raise ValueError(
                 f"{self.family}: unknown task parameter(s) {', '.join(map(repr, unknown))}; "
                 f"valid: {', '.join(self.names)}"
             )
-        missing = [n for n in self.names if n not in params]
+        missing = [p for p in self.parameters if p.name not in params]
         if missing:
-            raise ValueError(f"{self.family}: missing task parameter(s) {', '.join(map(repr, missing))}")
+            raise ValueError(f"{self.family}: missing task parameter(s) "
+                             + "; ".join(f"{p.name!r} ({p.allowed()})" for p in missing))
         return {p.name: p.validate(params[p.name]) for p in self.parameters}
 
 

@@ -121,8 +121,10 @@ class TabletopTask(composer.Task, abc.ABC):
             "weld", name="hand_weld", body1=self._arena.mocap, body2=self._robot.hand,
             relpose=(0, 0, TIP_BELOW_HAND, 0, 1, 0, 0), solref=(0.02, 1))
         self._slots = [objs.ObjectSlot(name=f"object{i}") for i in range(N_SLOTS)]
-        for slot in self._slots:
-            self._arena.add_free_entity(slot)
+        for i, slot in enumerate(self._slots):
+            # Default pose (qpos0) apart and off the table: resets and the one-off arm settling
+            # start from qpos0, where overlapping slots would cost a contact-heavy mj_forward.
+            self._arena.add_free_entity(slot).pos = (1.2 + 0.3 * i, 0.0, 0.0)
         self._markers = {
             c: self._arena.mjcf_model.worldbody.add("body", name=f"{c}_marker", mocap=True,
                                                     pos=(0, 0, -1)).add(
