@@ -25,6 +25,7 @@ import math
 import os
 import warnings
 from collections.abc import Callable, Mapping, Sequence
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -205,10 +206,11 @@ class CompiledOrEager:
         self._eager = fn
         self._fn = fn
         self._verified = not compile
-        # trace_autograd_ops lets dynamo put `torch.autograd.grad` inside the graph; entered on
-        # every call (6 us) so that a recompile, e.g. for a new batch size, also sees it.
-        self._tracing = torch._dynamo.config.patch(trace_autograd_ops=True)
+        self._tracing: AbstractContextManager[Any] = nullcontext()
         if compile:
+            # trace_autograd_ops lets dynamo put `torch.autograd.grad` inside the graph; entered
+            # on every call (6 us) so that a recompile, e.g. for a new batch size, also sees it.
+            self._tracing = torch._dynamo.config.patch(trace_autograd_ops=True)
             _use_repo_inductor_cache()
             # fallback_random: any random op inside the graph draws from ATen's generator, as in
             # eager mode (ours draw noise outside the graph, so this only guards future edits).
