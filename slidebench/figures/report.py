@@ -349,8 +349,9 @@ def _num(value: Any) -> str:
     return f"{value:,}" if isinstance(value, int) else str(value)
 
 
-def differences(budgets: Sequence[Mapping[str, Any]]) -> list[str]:
-    """Every way our setup differs from the paper's, as markdown bullets."""
+def differences(budgets: Sequence[Mapping[str, Any]], seeds: int | None = None) -> list[str]:
+    """Every way our setup differs from the paper's, as markdown bullets (`seeds`: the most seeds
+    any compared configuration has in our results)."""
     from slidebench.envs.spec import task_space
 
     ours = {f: len(task_space(f).names) for f in PAPER_PARAMETERS}
@@ -361,16 +362,16 @@ def differences(budgets: Sequence[Mapping[str, Any]]) -> list[str]:
     items = [
         f"**Simulator**: MuJoCo {mujoco} through dm_control composer; the paper used PyBullet "
         "(\"a real-time physics engine\", Coumans 2019). Contact, friction and control dynamics differ.",
-        "**Robot model**: a 7-DoF Sawyer built from its published kinematics with primitive geoms "
-        "(capsules, boxes); the paper's Sawyer used geometry and physical parameters matching the real "
+        "**Robot model**: a 7-DoF Sawyer built from its published kinematics with primitive geoms; "
+        "the paper's Sawyer used geometry and physical parameters matching the real "
         "robot. Action interface (end-effector position targets, plus a gripper value in TidyEnv) as "
         "in the paper.",
         "**Task parameter design**: the paper names the variables but not their ranges, the target "
         "tasks' parameters, the reward scale or the control timing (no appendix or code is public). "
         f"Ours: PushEnv {ours['PushEnv']} variables (paper {PAPER_PARAMETERS['PushEnv']}), TidyEnv "
         f"{ours['TidyEnv']} (paper {PAPER_PARAMETERS['TidyEnv']}); ranges, targets A/B/C (A multi-mode, "
-        "B single-mode, C two goals with a distractor), rewards and timing are our design "
-        "(tasks/*.yaml, tasks/README.md). Absolute returns are therefore not comparable with the paper's "
+        "B single-mode, C in between: each target's `meaning` in tasks/*.yaml), rewards and timing are "
+        "our design (tasks/README.md). Absolute returns are therefore not comparable with the paper's "
         "axes; the claims are about orderings, which are.",
         "**Oracle reference**: our figures draw a scripted oracle that reads the true task parameters "
         "(results/oracle.csv); the paper has no such line. It is also the normaliser of every statistic.",
@@ -382,8 +383,9 @@ def differences(budgets: Sequence[Mapping[str, Any]]) -> list[str]:
     paper = ", ".join(f"{k}={v:,}" for k, v in PAPER_BUDGET.items())
     if seen:
         shown = sorted({", ".join(f"{k}={_num(b.get(k, '?'))}" for k in PAPER_BUDGET) for b in seen})
+        seeds_text = f" with {seeds} seeds" if seeds else ""
         items.append(f"**Scale**: the paper ran {paper} with 5 seeds. Ours: " + "; ".join(shown)
-                     + ". Curves and verdicts are at that scale only.")
+                     + f"{seeds_text}. Curves and verdicts are at that scale only.")
     else:
         items.append(f"**Scale**: the paper ran {paper} with 5 seeds; our scale is unknown (no config.yaml "
                      "found).")
@@ -470,8 +472,10 @@ def build(frame: pd.DataFrame, oracle: pd.DataFrame, root: str | Path, *,
     tables = summary.comparison_tables(final, **kw) if (final["sweep"] == COMPARISON).any() else None
     compute = data.compute_used(root)
     budgets = [yaml.safe_load(b) for b in compute["budget"]] if not compute.empty else []
+    seeds = int(final.groupby(["sweep", "method", "task", "variant"])["seed"].nunique().max()) \
+        if not final.empty else None
     return render(claims, tables=tables, compute=compute_section(compute, scale_budgets()),
-                  differences_md=differences(budgets), missing=missing, oracle=oracle, figures=figures)
+                  differences_md=differences(budgets, seeds), missing=missing, oracle=oracle, figures=figures)
 
 
 def main(argv: list[str] | None = None) -> int:
