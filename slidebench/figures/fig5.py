@@ -80,8 +80,9 @@ def draw(rows: Sequence[tuple[str, list[tuple[int, list[RecordedEpisode]]]]], ou
     fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi)
     restorers: dict[str, SceneRestorer] = {}
 
-    def box(x: float, y: float, w: float, h: float) -> list[float]:   # pixels from top-left
-        return [x / width, 1 - (y + h) / height, w / width, h / height]
+    def box(x: float, y: float, w: float, h: float) -> tuple[float, float, float, float]:
+        """Figure coordinates of a box given in pixels from the top-left corner."""
+        return (x / width, 1 - (y + h) / height, w / width, h / height)
 
     for r, (label, skills) in enumerate(rows):
         top = gap + r * (block_h + gap)

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from mcap.records import Channel, Message, Schema
+from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap_protobuf.decoder import DecoderFactory
 
@@ -104,7 +104,7 @@ def _records(path: Path, warn: bool) -> Iterator[tuple[str, Any]]:
                 elif isinstance(record, Message):
                     channel = channels[record.channel_id]
                     yield "message", (channel, schemas.get(channel.schema_id), record)
-                elif type(record).__name__ == "Metadata" and record.name == "slidebench":
+                elif isinstance(record, Metadata) and record.name == "slidebench":
                     yield "metadata", dict(record.metadata)
         except Exception as error:   # a cut anywhere: mid-record, mid-chunk, bad CRC or zstd frame
             if warn:
@@ -117,7 +117,9 @@ def raw_episodes(path: Path, warn: bool = True, decoders: _Decoders | None = Non
                  ) -> Iterator[tuple[Any, list[RawMessage]]]:
     """(decoded /episode message, the episode's messages as stored) for each complete episode."""
     decoders = _Decoders() if decoders is None else decoders
-    header, messages, steps = None, [], 0
+    header: Any = None
+    messages: list[RawMessage] = []
+    steps = 0
     incomplete = 0
 
     def complete() -> bool:

@@ -44,8 +44,8 @@ STATE_SPEC = int(mujoco.mjtState.mjSTATE_FULLPHYSICS | mujoco.mjtState.mjSTATE_C
                  | mujoco.mjtState.mjSTATE_MOCAP_POS | mujoco.mjtState.mjSTATE_MOCAP_QUAT)
 
 _F = descriptor_pb2.FieldDescriptorProto
-_FIELDS: dict[str, tuple[tuple[str, int, str], ...]] = {
-    # (name, protobuf type, "repeated" or "") in field-number order
+_FIELDS: dict[str, tuple[tuple[str, int | str, str], ...]] = {
+    # (name, protobuf type or message name, "repeated" or "") in field-number order
     "Field": (("name", _F.TYPE_STRING, ""), ("shape", _F.TYPE_UINT32, "repeated")),
     "Episode": (
         ("episode", _F.TYPE_UINT32, ""),          # ordinal of the episode within this file
