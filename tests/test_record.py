@@ -4,6 +4,7 @@ default (and resume without duplicating an episode)."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import warnings
 from collections.abc import Mapping
@@ -19,6 +20,7 @@ from mcap.reader import make_reader
 from mcap_protobuf.decoder import DecoderFactory
 
 from slidebench import make_env, methods
+from slidebench.bench import record as bench
 from slidebench.envs.objects import CATEGORY_RGBA
 from slidebench.figures import fig5
 from slidebench.loop import run_episode
@@ -321,6 +323,15 @@ def test_pretraining_windows_end_with_pretraining() -> None:
     assert Schedule(pretrain_iters=200, every=50_000).window_start(200) is None
 
 
+def test_record_benchmark_reports_cost_and_overhead() -> None:
+    out = bench.run(argparse.Namespace(envs=["PushEnv-B"], episodes=2, method="none"))
+    r = out["envs"]["PushEnv-B"]
+    assert r["recorded_episodes"] == 2 and r["recorded_steps"] >= 2
+    assert r["us_per_recorded_step"] > 0 and 0 < r["overhead"] < 1 and r["bytes_per_step"] > 100
+    assert {"smoke", "mini", "paper"} <= set(out["projected"])
+    assert out["projected"]["paper"]["recorded_fraction"] < 0.2
+
+
 # ----- through slidebench.run ---------------------------------------------------------------
 
 TINY = ["budget.pretrain_iters=100", "budget.target_iters=40", "budget.eval_every=20",
@@ -358,6 +369,9 @@ def test_smoke_run_records_by_default_and_the_switch_turns_it_off(tmp_path: Path
     counts = np.bincount([e.skill for e in pre])
     assert len(pre) >= 1 and counts.max() <= 2           # at most two samples per skill
     assert json.loads(json.dumps(pre[0].params)) == pre[0].params
+    bound = bench.recorded_steps(budget, Schedule(budget["pretrain_iters"],
+                                                  cfg["record_pretrain_every"]))
+    assert sum(e.steps for e in episodes) <= bound       # the benchmark's projection is an upper bound
     off = run(_stub_config(run_config, "scale=smoke", "record=false", "budget.pretrain_iters=20",
                            "budget.target_iters=20", "budget.eval_every=20",
                            "budget.eval_episodes=1", f"run_dir={tmp_path / 'off'}"))
