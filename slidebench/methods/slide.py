@@ -19,14 +19,13 @@ from typing import Any, Literal
 import numpy as np
 import torch
 
-from slidebench.config import build
 from slidebench.discriminator import DiscriminatorConfig, DiscriminatorLearner
 from slidebench.dqn import DQNConfig
 from slidebench.generator import GeneratorConfig, GeneratorLearner
 from slidebench.hierarchy import SkillHierarchy, StageConfig
 from slidebench.methods import register
+from slidebench.methods._skills import SACTrainer, build_sections, check_n_skills
 from slidebench.methods.protocol import EnvInfo, Episode, ParamsChoice, Phase, Transition
-from slidebench.replay import ReplayBuffer
 from slidebench.sac import SACConfig, SACLearner
 from slidebench.trajectories import TrajectoryBuffer, discounted_return
 
@@ -53,35 +52,24 @@ class Slide:
 
     def __init__(self, info: EnvInfo, cfg: Mapping[str, Any], seed: int, device: str = "cpu"
                  ) -> None:
-        cfg = dict(cfg)
-        cfg.pop("name", None)
-        sections = {k: cfg.pop(k, None) for k in ("sac", "dqn", "generator_learner",
-                                                     "discriminator", "stage")}
-        self.cfg = build(SlideConfig, cfg, "method")
-        sac = build(SACConfig, {**(sections["sac"] or {}), "device": device}, "method.sac")
-        dqn = build(DQNConfig, {**(sections["dqn"] or {}), "device": device}, "method.dqn")
-        gen = build(GeneratorConfig, {**(sections["generator_learner"] or {}), "device": device},
-                    "method.generator_learner")
-        disc = build(DiscriminatorConfig, {**(sections["discriminator"] or {}), "device": device},
-                     "method.discriminator")
-        self.stage = build(StageConfig, sections["stage"], "method.stage")
-        k = self.cfg.n_skills
-        if k < 1:
-            raise ValueError(f"method.n_skills: got {k}, expected a positive integer")
+        self.cfg, sections = build_sections(cfg, SlideConfig, {
+            "sac": SACConfig, "dqn": DQNConfig, "generator_learner": GeneratorConfig,
+            "discriminator": DiscriminatorConfig, "stage": StageConfig}, device)
+        self.stage: StageConfig = sections["stage"]
+        k = check_n_skills(self.cfg.n_skills)
         seeds = [int(s) for s in np.random.SeedSequence(seed).generate_state(5)]
         self.info = info
-        self.skills = SACLearner(info.layout, info.act_dim, k, sac, seeds[0])
-        self.generator = GeneratorLearner(info.space, k, gen, seeds[1])
-        self.discriminator = DiscriminatorLearner(info.layout, info.act_dim, k, disc, seeds[2])
-        self.replay = ReplayBuffer(self.stage.replay_capacity, info.layout.flat_dim, info.act_dim,
-                                   {"skill": 1})
+        self.skills = SACLearner(info.layout, info.act_dim, k, sections["sac"], seeds[0])
+        self.generator = GeneratorLearner(info.space, k, sections["generator_learner"], seeds[1])
+        self.discriminator = DiscriminatorLearner(info.layout, info.act_dim, k,
+                                                  sections["discriminator"], seeds[2])
         self.episodes = TrajectoryBuffer(self.cfg.episode_buffer, info.layout.flat_dim,
                                          info.act_dim, info.horizon)
-        self.hierarchy = SkillHierarchy(info, self.skills, k, dqn, self.stage, seeds[3])
+        self.hierarchy = SkillHierarchy(info, self.skills, k, sections["dqn"], self.stage, seeds[3])
         self.rng = np.random.default_rng(seeds[4])
-        self.batch = gen.batch_size
+        self.pretrainer = SACTrainer(self.skills, self.stage, self.rng)   # SAC on the task reward
+        self.batch = sections["generator_learner"].batch_size
         self.z = 0
-        self.steps = 0
         self._phase: Phase = "pretrain"
 
     # ----- protocol ---------------------------------------------------------------------------
@@ -105,15 +93,7 @@ class Slide:
     def observe(self, transition: Transition, phase: Phase) -> dict[str, float]:
         if phase == "target":
             return self.hierarchy.observe(transition)
-        t = transition
-        self.replay.add(t.obs, t.action, t.reward, t.next_obs, t.terminated, skill=self.z)
-        self.steps += 1
-        if self.steps < self.stage.warmup:
-            return {}
-        metrics: dict[str, float] = {}
-        for _ in range(self.stage.updates_per_step):
-            metrics = self.skills.update(self.replay.sample(self.skills.cfg.batch_size, self.rng))
-        return {f"skill/{k}": v for k, v in metrics.items()}
+        return self.pretrainer.observe(transition, self.z)
 
     def end_episode(self, episode: Episode, phase: Phase) -> dict[str, float]:
         if phase == "target":
@@ -144,16 +124,16 @@ class Slide:
         self.discriminator.load_state_dict(state["discriminator"])
 
     def state_dict(self) -> dict[str, Any]:
-        return {**self.skills_state_dict(), "replay": self.replay.state_dict(),
+        return {**self.skills_state_dict(), **self.pretrainer.state_dict(),   # replay, steps
                 "episodes": self.episodes.state_dict(), "hierarchy": self.hierarchy.state_dict(),
-                "rng": self.rng.bit_generator.state, "z": self.z, "steps": self.steps}
+                "rng": self.rng.bit_generator.state, "z": self.z}
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         self.load_skills(state)
-        self.replay.load_state_dict(state["replay"])
+        self.pretrainer.load_state_dict(state)
         self.episodes.load_state_dict(state["episodes"])
         self.hierarchy.load_state_dict(state["hierarchy"])
         self.rng.bit_generator.state = state["rng"]
-        self.z, self.steps = state["z"], state["steps"]
+        self.z = state["z"]
 
 

@@ -1,0 +1,223 @@
+"""Pieces shared by the method adapters: config sections, the SAC update schedule, skill methods.
+
+Every method is composed from the same learners (slidebench/sac.py, dqn.py, hierarchy.py); what
+differs is which reward the skills learn from before the target stage. This module holds the parts
+that would otherwise be retyped in every adapter:
+
+- `build_sections`: a method's config mapping -> its own typed config + its learners' sections.
+- `SACTrainer`: one SAC learner fed from its own replay on the stage's schedule (add every step;
+  after `warmup` steps, `updates_per_step` updates on fresh uniform batches), with an optional
+  `IntrinsicReward` that relabels each batch's rewards (DIAYN, DADS). SLIDE's and Uniform's
+  pre-training, DIAYN's and DADS's pre-training and the flat SAC baseline all run through it.
+- `SkillMethod`: the protocol for methods whose target stage is the shared hierarchy (DQN over K
+  skills, skills finetuned): HRL (no pre-training), DIAYN and DADS (pre-training on an intrinsic
+  reward in tasks sampled uniformly from the family's space).
+
+Modules whose name starts with "_" are not registered as methods (see `methods._discover`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any, Protocol, TypeVar
+
+import numpy as np
+import torch
+
+from slidebench.config import build
+from slidebench.dqn import DQNConfig
+from slidebench.hierarchy import SkillHierarchy, StageConfig
+from slidebench.methods.protocol import EnvInfo, Episode, ParamsChoice, Phase, Transition
+from slidebench.replay import ReplayBuffer
+from slidebench.sac import SACConfig, SACLearner
+
+T = TypeVar("T")
+Batch = dict[str, torch.Tensor]
+
+
+def build_sections(cfg: Mapping[str, Any], own: type[T], sections: Mapping[str, type],
+                   device: str) -> tuple[T, dict[str, Any]]:
+    """Split a method's config into its own dataclass and one typed config per learner section.
+
+    `cfg` is the `method` mapping of a run config; its `name` key is dropped. Each section is built
+    with `slidebench.config.build` (unknown keys and wrong types raise a ValueError naming
+    `method.<section>.<key>`); the run's torch device is put into every section that has a
+    `device` field, whatever the yaml says. The method's own keys are checked first.
+    """
+    cfg = dict(cfg)
+    cfg.pop("name", None)
+    raw = {key: cfg.pop(key, None) for key in sections}
+    own_cfg = build(own, cfg, "method")
+    built: dict[str, Any] = {}
+    for key, cls in sections.items():
+        mapping = dict(raw[key] or {})
+        if any(f.name == "device" for f in dataclasses.fields(cls)):
+            mapping["device"] = device
+        built[key] = build(cls, mapping, f"method.{key}")
+    return own_cfg, built
+
+
+def check_n_skills(k: int) -> int:
+    """K must be a positive integer (the same message for every skill method)."""
+    if k < 1:
+        raise ValueError(f"method.n_skills: got {k}, expected a positive integer")
+    return k
+
+
+class IntrinsicReward(Protocol):
+    """A learned reward that replaces the environment's reward in a skill's SAC batches.
+
+    `relabel` sees one replay batch (obs, action, next_obs, discount, skill, ...), returns the
+    rewards [B] the SAC update should use and, as its own learning step, updates its model on the
+    batch. The rewards come from the model before that step (Algorithm 1's order in SLIDE: score,
+    then update; DIAYN's implementation does both in one pass on the same minibatch).
+    """
+
+    def relabel(self, batch: Batch) -> tuple[torch.Tensor, dict[str, float]]: ...
+
+    def state_dict(self) -> dict[str, Any]: ...
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None: ...
+
+
+class SACTrainer:
+    """A SAC learner trained off-policy from its own replay buffer on the stage's schedule.
+
+    Every transition is stored (with its skill index when the learner has skills); from the
+    `warmup`-th step on, each step takes `updates_per_step` updates, each on a fresh batch drawn
+    with `rng` (shared with the owner, so the owner's RNG stream stays one stream). With a
+    `reward`, each batch's rewards are replaced by the intrinsic ones before the update.
+    """
+
+    def __init__(self, learner: SACLearner, stage: StageConfig, rng: np.random.Generator,
+                 reward: IntrinsicReward | None = None, prefix: str = "skill/") -> None:
+        self.learner, self.stage, self.rng = learner, stage, rng
+        self.reward, self.prefix = reward, prefix
+        layout = learner.layout
+        self.replay = ReplayBuffer(stage.replay_capacity, layout.flat_dim, learner.act_dim,
+                                   {"skill": 1} if learner.n_skills else None)
+        self.steps = 0
+
+    def observe(self, t: Transition, skill: int | None) -> dict[str, float]:
+        """Store one transition and, past the warmup, update; returns the last update's metrics."""
+        extra = {} if skill is None else {"skill": skill}
+        self.replay.add(t.obs, t.action, t.reward, t.next_obs, t.terminated, **extra)
+        self.steps += 1
+        if self.steps < self.stage.warmup:
+            return {}
+        metrics: dict[str, float] = {}
+        for _ in range(self.stage.updates_per_step):
+            batch = self.replay.sample(self.learner.cfg.batch_size, self.rng)
+            extra_metrics: dict[str, float] = {}
+            if self.reward is not None:
+                batch["reward"], extra_metrics = self.reward.relabel(batch)
+            metrics = {**{f"{self.prefix}{k}": v for k, v in self.learner.update(batch).items()},
+                       **extra_metrics}
+        return metrics
+
+    def state_dict(self) -> dict[str, Any]:
+        """The replay buffer and the step counter (the learner and the RNG belong to the owner)."""
+        return {"replay": self.replay.state_dict(), "steps": self.steps}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        self.replay.load_state_dict(state["replay"])
+        self.steps = state["steps"]
+
+
+def refuse_skills(name: str, state: Mapping[str, Any]) -> None:
+    """Methods without a pre-training stage have no artifact to start from."""
+    if state:
+        raise ValueError(f"pretrained: method {name!r} does not pre-train; it has no skills to load")
+
+
+class SkillMethod:
+    """The protocol for skill methods whose target stage is the shared `SkillHierarchy`.
+
+    Pre-training (when `pretrains`): each episode draws z ~ p(z) = Uniform(K) and a task
+    w ~ Uniform(W) (`begin_episode` returns None), runs pi_l(a|s,z) and trains it with SAC on the
+    `objective`'s intrinsic reward. Target stage: pi_h picks z every step; the same SAC learner
+    is finetuned on the target reward (`stage.finetune_skills`). Subclasses build the sections and
+    the objective; this class holds everything the loop calls.
+    """
+
+    pretrains = True
+    name = "skill-method"
+
+    def __init__(self, info: EnvInfo, n_skills: int, sac: SACConfig, dqn: DQNConfig,
+                 stage: StageConfig, seed: int, objective: IntrinsicReward | None = None) -> None:
+        if self.pretrains and objective is None:
+            raise ValueError(f"method {self.name!r} pre-trains and needs an intrinsic reward")
+        k = check_n_skills(n_skills)
+        seeds = [int(s) for s in np.random.SeedSequence(seed).generate_state(3)]
+        self.info, self.n_skills, self.stage = info, k, stage
+        self.skills = SACLearner(info.layout, info.act_dim, k, sac, seeds[0])
+        self.hierarchy = SkillHierarchy(info, self.skills, k, dqn, stage, seeds[1])
+        self.rng = np.random.default_rng(seeds[2])
+        self.objective = objective
+        self.pretrainer = (SACTrainer(self.skills, stage, self.rng, objective)
+                           if self.pretrains else None)
+        self.z = 0
+        self._phase: Phase = "pretrain" if self.pretrains else "target"
+
+    @staticmethod
+    def objective_seed(seed: int) -> int:
+        """The seed a subclass gives its objective's networks (a stream apart from the others)."""
+        return int(np.random.SeedSequence(seed).spawn(1)[0].generate_state(1)[0])
+
+    # ----- protocol ---------------------------------------------------------------------------
+    def begin_episode(self, phase: Phase, rng: np.random.Generator) -> ParamsChoice:
+        if phase == "pretrain":
+            self.z = int(rng.integers(self.n_skills))
+        return None
+
+    def act(self, obs: np.ndarray, phase: Phase, explore: bool) -> np.ndarray:
+        self._phase = phase
+        if phase == "target":
+            return self.hierarchy.act(obs, explore)
+        return self.skills.act(obs, self.z, deterministic=not explore)
+
+    def current_skill(self) -> int | None:
+        return self.hierarchy.choice if self._phase == "target" else self.z
+
+    def observe(self, transition: Transition, phase: Phase) -> dict[str, float]:
+        if phase == "target":
+            return self.hierarchy.observe(transition)
+        if self.pretrainer is None:
+            raise RuntimeError(f"method {self.name!r} has no pre-training stage")
+        return self.pretrainer.observe(transition, self.z)
+
+    def end_episode(self, episode: Episode, phase: Phase) -> dict[str, float]:
+        return {}
+
+    # ----- checkpoints ------------------------------------------------------------------------
+    def skills_state_dict(self) -> dict[str, Any]:
+        if not self.pretrains or self.objective is None:
+            return {}
+        return {"skills": self.skills.state_dict(), "objective": self.objective.state_dict()}
+
+    def load_skills(self, state: Mapping[str, Any]) -> None:
+        if not self.pretrains or self.objective is None:
+            refuse_skills(self.name, state)
+            return
+        self.skills.load_state_dict(state["skills"])
+        self.objective.load_state_dict(state["objective"])
+
+    def state_dict(self) -> dict[str, Any]:
+        state = {"skills": self.skills.state_dict(), "hierarchy": self.hierarchy.state_dict(),
+                 "rng": self.rng.bit_generator.state, "z": self.z}
+        if self.objective is not None:
+            state["objective"] = self.objective.state_dict()
+        if self.pretrainer is not None:
+            state["pretrain"] = self.pretrainer.state_dict()
+        return state
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        self.skills.load_state_dict(state["skills"])
+        self.hierarchy.load_state_dict(state["hierarchy"])
+        self.rng.bit_generator.state = state["rng"]
+        self.z = state["z"]
+        if self.objective is not None:
+            self.objective.load_state_dict(state["objective"])
+        if self.pretrainer is not None:
+            self.pretrainer.load_state_dict(state["pretrain"])

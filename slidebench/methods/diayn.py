@@ -1,0 +1,145 @@
+"""DIAYN baseline (Eysenbach et al., ICLR 2019, "Diversity is All You Need"), then SLIDE's target stage.
+
+Pre-training: every episode draws z ~ p(z) = Uniform(K) and a task w ~ Uniform(W) (paper,
+"Baselines": the skill-learning baselines train "in randomly initialized environments sampled from
+the parameterized task space"); the skill policy pi_l(a|s,z) is trained by SAC on the intrinsic
+reward alone,
+
+    r_t = log q(z | s_{t+1}) - log p(z)        (DIAYN, eq. 3; -log p(z) = log K),
+
+where the discriminator q(z|s) classifies the skill from a single state and is trained by
+cross-entropy on (s_{t+1}, z) pairs. As in DIAYN's implementation, discriminator and SAC learn from
+the same minibatch at every update and the reward comes from the discriminator before its step.
+q is the shared object-centric encoder with an MLP head of the same widths as the SAC heads (paper:
+the same architecture for corresponding components). The target stage is the shared hierarchy.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from slidebench.dqn import DQNConfig
+from slidebench.hierarchy import StageConfig
+from slidebench.methods import register
+from slidebench.methods._skills import Batch, SkillMethod, build_sections, check_n_skills
+from slidebench.methods.protocol import EnvInfo
+from slidebench.nets import ObjectCentricEncoder, ObsLayout, mlp
+from slidebench.sac import SACConfig
+
+
+@dataclass
+class DiaynConfig:
+    """DIAYN's own settings; the learners' settings are their own config sections."""
+
+    n_skills: int = 64
+    """K (our choice, the paper's rule: SLIDE's 64 skills, "Implementation Details", so that pi_h
+    has the same action space in every skill method; DIAYN's own paper used 50 on its MuJoCo
+    tasks)."""
+
+
+@dataclass
+class StateDiscriminatorConfig:
+    """Hyperparameters of DIAYN's discriminator q(z|s); it trains on the SAC minibatch."""
+
+    hidden: int = 64
+    """Width of every layer, encoder included (SLIDE paper, "Implementation Details"; DIAYN used
+    300-unit layers, but the paper compares methods with the same component architectures)."""
+    lr: float = 3e-4
+    """Adam learning rate (SLIDE paper, "Implementation Details"; also DIAYN's value)."""
+    betas: tuple[float, float] = (0.9, 0.999)
+    """Adam betas (SLIDE paper, "Implementation Details")."""
+    device: str = "cpu"
+    """Torch device of the network and its inputs."""
+
+
+class StateDiscriminator(nn.Module):
+    """Flat state [B, flat_dim] -> logits [B, K] of q(z|s): object-centric encoder + MLP."""
+
+    def __init__(self, layout: ObsLayout, n_skills: int, hidden: int) -> None:
+        super().__init__()
+        self.encoder = ObjectCentricEncoder(layout, hidden)
+        self.head = mlp(self.encoder.out_dim, hidden, n_skills)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.head(self.encoder(obs))
+
+
+def diayn_reward(logits: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+    """log q(z|s') - log p(z) [B] for logits [B, K] of q(.|s') and skills z [B], p(z) = 1/K.
+
+    It is log K when q is sure of z, 0 when q is uniform and negative when q attributes s' to
+    other skills.
+    """
+    n_skills = logits.shape[-1]
+    log_q = logits.log_softmax(-1).gather(-1, z.long().unsqueeze(-1)).squeeze(-1)
+    return log_q + math.log(n_skills)
+
+
+class DiaynReward:
+    """q(z|s) and its Adam optimiser as an `IntrinsicReward`: score a batch, then a CE step."""
+
+    def __init__(self, layout: ObsLayout, n_skills: int, cfg: StateDiscriminatorConfig,
+                 seed: int) -> None:
+        self.cfg = cfg
+        self.device = torch.device(cfg.device)
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            self.net = StateDiscriminator(layout, n_skills, cfg.hidden)
+        self.net.to(self.device)
+        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, betas=cfg.betas,
+                                          fused=True)
+
+    def logits(self, next_obs: torch.Tensor) -> torch.Tensor:
+        """q(.|s') logits [B, K] with the current weights, without gradients."""
+        with torch.no_grad():
+            return self.net(torch.as_tensor(next_obs, device=self.device).float())
+
+    def relabel(self, batch: Batch) -> tuple[torch.Tensor, dict[str, float]]:
+        """The batch's DIAYN rewards from q before its step, then one cross-entropy step on it."""
+        next_obs = batch["next_obs"].to(self.device)
+        z = batch["skill"].to(self.device).long()
+        with torch.enable_grad():
+            logits = self.net(next_obs)
+            loss = F.cross_entropy(logits, z)
+            self.optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+        self.optimizer.step()
+        reward = diayn_reward(logits.detach(), z)
+        accuracy = (logits.detach().argmax(-1) == z).float().mean()
+        return reward, {"diayn/loss": loss.item(), "diayn/accuracy": accuracy.item(),
+                        "diayn/reward": reward.mean().item()}
+
+    def state_dict(self) -> dict[str, Any]:
+        """A snapshot (deep copy) of the weights and the optimiser state."""
+        return copy.deepcopy({"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict()})
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        self.net.load_state_dict(state["net"])
+        self.optimizer.load_state_dict(state["optimizer"])
+
+
+@register("diayn")
+class Diayn(SkillMethod):
+    """DIAYN as a method adapter (see the module docstring)."""
+
+    pretrains = True
+    name = "diayn"
+
+    def __init__(self, info: EnvInfo, cfg: Mapping[str, Any], seed: int, device: str = "cpu"
+                 ) -> None:
+        own, sections = build_sections(cfg, DiaynConfig, {
+            "sac": SACConfig, "dqn": DQNConfig, "discriminator": StateDiscriminatorConfig,
+            "stage": StageConfig}, device)
+        self.cfg = own
+        objective = DiaynReward(info.layout, check_n_skills(own.n_skills), sections["discriminator"],
+                                self.objective_seed(seed))
+        super().__init__(info, own.n_skills, sections["sac"], sections["dqn"], sections["stage"],
+                         seed, objective)

@@ -1,0 +1,75 @@
+"""SAC baseline (paper, "Baselines"): flat SAC trained directly on the target task.
+
+"It uses similar actor network and critic network as in our method except that the outputs are not
+conditioned on the skill index": the shared `SACLearner` with K = 0, fed by the shared
+`SACTrainer` on the stage's schedule. No pre-training, no hierarchy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from slidebench.hierarchy import StageConfig
+from slidebench.methods import register
+from slidebench.methods._skills import SACTrainer, build_sections, refuse_skills
+from slidebench.methods.protocol import EnvInfo, Episode, ParamsChoice, Phase, Transition
+from slidebench.sac import SACConfig, SACLearner
+
+
+@dataclass
+class SacConfig:
+    """The flat SAC baseline has no settings of its own: see its `sac` and `stage` sections."""
+
+
+@register("sac")
+class Sac:
+    """Flat SAC as a method adapter (see the module docstring)."""
+
+    pretrains = False
+
+    def __init__(self, info: EnvInfo, cfg: Mapping[str, Any], seed: int, device: str = "cpu"
+                 ) -> None:
+        self.cfg, sections = build_sections(cfg, SacConfig, {"sac": SACConfig,
+                                                             "stage": StageConfig}, device)
+        stage: StageConfig = sections["stage"]
+        if not stage.finetune_skills:
+            raise ValueError("method.stage.finetune_skills: sac has no pre-trained policy to "
+                             "freeze; false would leave it untrained")
+        seeds = [int(s) for s in np.random.SeedSequence(seed).generate_state(2)]
+        self.agent = SACLearner(info.layout, info.act_dim, 0, sections["sac"], seeds[0])
+        self.rng = np.random.default_rng(seeds[1])
+        self.trainer = SACTrainer(self.agent, stage, self.rng, prefix="sac/")
+
+    def begin_episode(self, phase: Phase, rng: np.random.Generator) -> ParamsChoice:
+        return None
+
+    def act(self, obs: np.ndarray, phase: Phase, explore: bool) -> np.ndarray:
+        return self.agent.act(obs, None, deterministic=not explore)
+
+    def current_skill(self) -> int | None:
+        return None
+
+    def observe(self, transition: Transition, phase: Phase) -> dict[str, float]:
+        return self.trainer.observe(transition, None)
+
+    def end_episode(self, episode: Episode, phase: Phase) -> dict[str, float]:
+        return {}
+
+    def skills_state_dict(self) -> dict[str, Any]:
+        return {}
+
+    def load_skills(self, state: Mapping[str, Any]) -> None:
+        refuse_skills("sac", state)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"sac": self.agent.state_dict(), "trainer": self.trainer.state_dict(),
+                "rng": self.rng.bit_generator.state}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        self.agent.load_state_dict(state["sac"])
+        self.trainer.load_state_dict(state["trainer"])
+        self.rng.bit_generator.state = state["rng"]
