@@ -246,6 +246,9 @@ def test_foxglove_channels_decode_with_foxglove_schemas(recorded) -> None:
             assert type(decoded).DESCRIPTOR.full_name == schema.name
     assert len(scenes) == len(episodes)
     assert len(transforms) == sum(e.steps + 1 for e in episodes)
+    frames = {tf.child_frame_id for tf in transforms[0].transforms}
+    for update in scenes:      # every body-frame entity has a transform, whatever the episode
+        assert {e.frame_id for e in update.entities if e.frame_locked} <= frames
     scene, episode = scenes[0], episodes[0]
     entities = {e.id: e for e in scene.entities}
     assert {"world", "sawyer/hand", "object0/body", "can_marker", "box_marker"} <= set(entities)
@@ -259,6 +262,43 @@ def test_foxglove_channels_decode_with_foxglove_schemas(recorded) -> None:
         poses = {tf.child_frame_id: tf.translation for tf in message.transforms}
         p = poses["object0/body"]
         np.testing.assert_allclose([p.x, p.y, p.z], episode.obs["objects"][t, 0, :3], atol=1e-9)
+
+
+def _scene_and_frames(path: Path) -> list[tuple[SceneUpdate, set[str]]]:
+    """Per episode: its /scene message and the frames its first /tf message poses."""
+    out: list[tuple[SceneUpdate, set[str]]] = []
+    with open(path, "rb") as f:
+        for _, channel, message in make_reader(f).iter_messages(topics=["/scene", "/tf"],
+                                                                log_time_order=False):
+            if channel.topic == "/scene":
+                out.append((SceneUpdate.FromString(message.data), set()))
+            elif not out[-1][1]:
+                out[-1][1].update(t.child_frame_id
+                                  for t in FrameTransforms.FromString(message.data).transforms)
+    return out
+
+
+def test_an_object_hidden_in_the_first_episode_still_moves_in_later_ones(tmp_path: Path) -> None:
+    space = make_env("PushEnv").task.space
+    current: dict[str, Any] = {}
+    env = make_env("PushEnv", seed=0, params=lambda _rng: current)
+    recorder = Recorder(tmp_path, RunInfo("stub", "PushEnv-A", "PushEnv", 0),
+                        Schedule(pretrain_iters=100, every=100, window=100, per_skill=10))
+    for i, category in enumerate(["none", "box"]):
+        current.clear()
+        current.update(space.sample(np.random.default_rng(i)), object1_category=category)
+        timestep = env.reset()
+        recorder.on_episode_start(env, EpisodeContext("pretrain", 20 * i, False, i), timestep)
+        while not timestep.last():
+            timestep = env.step(np.zeros(3))
+            recorder.on_step(env, np.zeros(3), 0, timestep)
+        recorder.on_episode_end(env)
+    recorder.close()
+    (first, first_frames), (second, second_frames) = _scene_and_frames(next(tmp_path.glob("*.mcap")))
+    assert "object1/body" not in {e.id for e in first.entities}
+    assert "object1/body" in {e.id for e in second.entities} and "object1/body" in second_frames
+    for update, frames in ((first, first_frames), (second, second_frames)):
+        assert {e.frame_id for e in update.entities if e.frame_locked} <= frames
 
 
 def test_rendered_frames_are_not_blank_and_move(recorded, tmp_path: Path) -> None:
@@ -311,6 +351,12 @@ def test_fig5_grid_from_the_last_sample_window(tmp_path: Path) -> None:
     assert image.shape[1] > 2 * 2 * 40 and image.std() > 20
     with pytest.raises(FileNotFoundError):
         fig5.build([tmp_path / "nothing"], tmp_path / "paper")
+
+
+def test_evaluation_rounds_can_be_capped(tmp_path: Path) -> None:
+    schedule = Schedule(pretrain_iters=0, every=0, eval_episodes=1)
+    record(tmp_path, "PushEnv-B", EVAL, schedule=schedule)
+    assert [e.index for e in read_episodes(tmp_path)] == [2]
 
 
 def test_pretraining_windows_end_with_pretraining() -> None:

@@ -52,7 +52,8 @@ class RecordedEpisode:
     evaluation: bool
     index: int
     params: dict[str, Any]            # task parameters w
-    skill: int | None                 # pre-training skill z (None: varied per step, or none)
+    skill: int | None                 # the skill of every step when it never changes (pre-
+                                      # training: z); None when it varies or there is none
     obs: dict[str, np.ndarray]        # key -> [T + 1, *shape]
     actions: np.ndarray               # [T, A]
     rewards: np.ndarray               # [T]
@@ -173,9 +174,9 @@ def read_episodes(path: str | Path, **filters: Any) -> list[RecordedEpisode]:
     """Every complete episode in a recording file, or in all recordings under a directory (a run
     directory, or its `recordings/`), in file and then write order.
 
-    Filters (a value, or a collection of accepted values): skill (the pre-training z; None for
-    target-stage episodes), iteration, phase ("pretrain" | "target"), evaluation, index, task,
-    family, run, method. A truncated file yields its complete episodes with a RuntimeWarning.
+    Filters (a value, or a collection of accepted values): skill (`RecordedEpisode.skill`: the
+    pre-training z), iteration, phase ("pretrain" | "target"), evaluation, index, task, family,
+    run, method. A truncated file yields its complete episodes with a RuntimeWarning.
     """
     unknown = sorted(set(filters) - set(FILTERS))
     if unknown:

@@ -51,18 +51,21 @@ class SceneLayout:
 
     @classmethod
     def of(cls, model: mujoco.MjModel) -> SceneLayout:
+        # Independent of colour: an object slot hidden (alpha 0) in one episode shows in the next.
         moving = [b for b in range(1, model.nbody)
                   if model.body_weldid[b] != 0 and model.body_mocapid[b] < 0
-                  and _drawn_geoms(model, b)]
+                  and _drawn_geoms(model, b, hidden_too=True)]
         return cls(np.array(moving, dtype=int), tuple(body_frame(model, b) for b in moving))
 
 
-def _drawn_geoms(model: mujoco.MjModel, body: int) -> list[int]:
+def _drawn_geoms(model: mujoco.MjModel, body: int, hidden_too: bool = False) -> list[int]:
+    """A body's geoms that Foxglove draws: visible groups, a drawable type, and (unless
+    `hidden_too`) not fully transparent at the moment."""
     start, count = model.body_geomadr[body], model.body_geomnum[body]
     if start < 0:
         return []
     return [g for g in range(start, start + count)
-            if model.geom_group[g] in VISIBLE_GROUPS and model.geom_rgba[g, 3] > 0
+            if model.geom_group[g] in VISIBLE_GROUPS and (hidden_too or model.geom_rgba[g, 3] > 0)
             and int(model.geom_type[g]) in (_BOX, _SPHERE, _CYLINDER, _CAPSULE, _PLANE)]
 
 

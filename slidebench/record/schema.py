@@ -59,7 +59,7 @@ _FIELDS: dict[str, tuple[tuple[str, int | str, str], ...]] = {
         ("evaluation", _F.TYPE_BOOL, ""),
         ("index", _F.TYPE_INT64, ""),             # episode number (training) or evaluation round
         ("params_json", _F.TYPE_STRING, ""),      # task parameters w as a JSON object
-        ("skill", _F.TYPE_INT32, ""),             # pre-training skill z; -1 when it varies or none
+        ("skill", _F.TYPE_INT32, ""),             # skill of every step (pre-training z); -1: varies
         ("steps", _F.TYPE_UINT32, ""),
         ("episode_return", _F.TYPE_DOUBLE, ""),
         ("terminated", _F.TYPE_BOOL, ""),
