@@ -145,14 +145,13 @@ def test_episodes_follow_the_specs_and_last_exactly_20_steps(name: str) -> None:
         assert not np.any(warning_counts(env))
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "known TidyEnv bug: a finger pad caught in a rack plate is dragged out of its 4 cm travel "
-    "(slide joint at 0.09-0.56 m, closure feature -0.6..-6) because the hand's mocap weld overpowers "
-    "the light finger's joint limit; remove this marker once the gripper keeps its fingers"))
-def test_finger_closure_stays_in_its_range_under_random_actions() -> None:
-    env = slidebench.make_env("TidyEnv", seed=0)
+@pytest.mark.parametrize("name", ["TidyEnv", "TidyEnv-A"])
+def test_finger_closure_stays_in_its_range_under_random_actions(name: str) -> None:
+    # Regression: fingers closed on a rack shelf used to be dragged out of their travel by the
+    # hand's weld (fixed by a hard finger limit and low-friction, high-priority rack contacts).
+    env = slidebench.make_env(name, seed=0)
     rng = np.random.default_rng(0)
-    for _ in range(3):
+    for _ in range(8):
         for ts in run_episode(env, lambda ts: random_action(env, rng)):
             assert -0.05 <= ts.observation["gripper"][3] <= 1.05, ts.observation["gripper"]
 

@@ -121,7 +121,7 @@ def reshape(model: mujoco.MjModel, geom_id: int, category: str | None, size: flo
     visible = category is not None
     model.geom_contype[geom_id] = int(visible)
     model.geom_conaffinity[geom_id] = int(visible)
-    model.geom_rgba[geom_id] = CATEGORY_RGBA[category] if visible else (0.0, 0.0, 0.0, 0.0)
+    model.geom_rgba[geom_id] = CATEGORY_RGBA[category] if category is not None else (0.0, 0.0, 0.0, 0.0)
     model.body_gravcomp[body_id] = 0.0 if visible else 1.0
 
 

@@ -19,7 +19,7 @@ from slidebench.envs.tabletop import N_SLOTS, ParamsSource, TabletopTask, Worksp
 REWARD_SCALE = 5.0   # reward per metre of progress; our choice: an object ~0.3 m away is worth ~1.5
 
 
-TRAVEL_Z = 0.14      # oracle: travel height, above the tallest can (0.084 m)
+TRAVEL_Z = 0.14      # oracle: travel height, above the tallest can (0.07 m)
 CLOSE = 0.015        # oracle: a waypoint counts as reached within this distance
 
 

@@ -88,7 +88,10 @@ class Sawyer(composer.Entity):
             if actuated_fingers:
                 self._fingers.append(finger.add(
                     "joint", name=f"{side}_finger_slide", type="slide", axis=(0, sign, 0),
-                    range=(0.0, FINGER_TRAVEL), damping=5.0, armature=0.01))
+                    range=(0.0, FINGER_TRAVEL), damping=5.0, armature=0.01,
+                    # A stiff, hard limit: a finger caught on a rack must not be pulled out of
+                    # its travel by the hand's weld.
+                    solreflimit=(0.01, 1.0), solimplimit=(0.99, 0.999, 0.001)))
             self._finger_geoms.append(finger.add(
                 "geom", name=f"{side}_finger_pad", type="box", size=FINGER_HALF, mass=0.05,
                 contype=1, conaffinity=1, friction=(1.5, 0.01, 0.001), condim=4,

@@ -133,7 +133,7 @@ class TabletopTask(composer.Task, abc.ABC):
             for c in objs.CATEGORIES
         }
         self._build_family(self._arena)
-        self._ids: dict[str, Any] | None = None
+        self._ids: dict[str, Any] = {}          # compiled-model indices, set in after_compile
         self._steps = 0
         self._collided = False
         self._target = np.array(self.home)
@@ -234,7 +234,6 @@ class TabletopTask(composer.Task, abc.ABC):
         the arm there from Rethink's neutral pose."""
         m, d = physics.model.ptr, physics.data.ptr
         ids = self._ids
-        assert ids is not None
         d.qpos[ids["arm_qpos"]] = NEUTRAL_QPOS
         d.mocap_pos[ids["mocap"]] = self.home
         d.qvel[:] = 0
@@ -247,9 +246,9 @@ class TabletopTask(composer.Task, abc.ABC):
     def _draw_params(self) -> Params:
         if self._fixed is not None:
             return dict(self._fixed)
-        if self._params_source is None:
-            return self._space.sample(self._rng)
-        return self._space.validate(self._params_source(self._rng))
+        if callable(self._params_source):
+            return self._space.validate(self._params_source(self._rng))
+        return self._space.sample(self._rng)
 
     def after_compile(self, physics: mjcf.Physics, random_state: Any) -> None:
         # Composer compiles again on the first reset: ids and the home posture are per model.
@@ -258,7 +257,6 @@ class TabletopTask(composer.Task, abc.ABC):
 
     def initialize_episode(self, physics: mjcf.Physics, random_state: Any) -> None:
         ids = self._ids
-        assert ids is not None
         params = self._draw_params()
         self.params = params
         m, d = physics.model.ptr, physics.data.ptr
@@ -290,7 +288,6 @@ class TabletopTask(composer.Task, abc.ABC):
     def _place_objects(self, d: mujoco.MjData, params: Params) -> None:
         """rho(s|w): uniform non-overlapping placements at rest on the table."""
         ids = self._ids
-        assert ids is not None
         placed: list[tuple[np.ndarray, float]] = []
         avoid = self._avoid_regions(params)
         for i in range(N_SLOTS):
@@ -316,7 +313,6 @@ class TabletopTask(composer.Task, abc.ABC):
         action = np.asarray(action, dtype=np.float64)
         goal = self.workspace.to_position(action)
         ids = self._ids
-        assert ids is not None
         self._start = physics.data.ptr.mocap_pos[ids["mocap"]].copy()
         delta = goal - self._start
         dist = float(np.linalg.norm(delta))
@@ -406,7 +402,7 @@ class TabletopEnvironment(composer.Environment):
     """
 
     def step(self, action: np.ndarray) -> dm_env.TimeStep:
-        if self._reset_next_step:
+        if self._reset_next_step:  # type: ignore[has-type]
             self._reset_next_step = False
             return self.reset()
         task: TabletopTask = self._task

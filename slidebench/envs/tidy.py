@@ -44,7 +44,7 @@ class TidyTask(TabletopTask):
             for part in ("plate", "leg0", "leg1"):
                 body = arena.mjcf_model.worldbody.add("body", name=f"rack{k}_{part}")
                 body.add("geom", name=f"rack{k}_{part}", type="box", size=(0.05, 0.05, 0.05),
-                         rgba=(0.55, 0.45, 0.35, 1), friction=(0.8, 0.005, 0.0001))
+                         rgba=(0.55, 0.45, 0.35, 1), friction=(0.3, 0.005, 0.0001), priority=1)
                 parts[part] = body
             self._rack_bodies.append(parts)
 
