@@ -130,3 +130,21 @@ def reproduce_fig6(session: nox.Session) -> None:
 def reproduce_fig7(session: nox.Session) -> None:
     """The three ablation sweeps (defaults as reproduce-fig6), then Fig. 7."""
     _reproduce(session, FIG7_SWEEPS, ("fig7",))
+
+
+# --- A real Slurm on localhost (issue 5) -------------------------------------------------------
+
+SLURM_DIR = "/tmp/slidebench-slurm"
+
+
+@nox.session
+def slurm(session: nox.Session) -> None:
+    """Stand up a single-node Slurm (needs root and apt), run a smoke sweep and a preempted,
+    requeued run through it, check the results, stop the daemons it started."""
+    install(session)
+    env = {**ENV, "SLURM_DIR": SLURM_DIR, "SLURM_CONF": f"{SLURM_DIR}/slurm.conf", "SLIDEBENCH_SLURM": "1"}
+    session.run("bash", ".ci/slurm_up.sh", env=env, external=True)
+    try:
+        session.run("pytest", "-q", "tests/test_sweep.py", "-k", "slurm", *session.posargs, env=env)
+    finally:
+        session.run("bash", ".ci/slurm_down.sh", env=env, external=True)

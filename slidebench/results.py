@@ -88,7 +88,8 @@ def run_dirs(root: str | Path) -> list[tuple[RunKey, Path]]:
     for path in Path(root).glob("*/*/*/*/seed*"):
         sweep, method, task, variant = path.parts[-5:-1]
         seed = path.name[len("seed"):]
-        if not path.is_dir() or not seed.isdigit() or sweep.startswith("."):
+        hidden = any(part.startswith(".") for part in (sweep, method, task, variant))
+        if hidden or not path.is_dir() or not seed.isdigit():
             continue
         found.append((RunKey(sweep, method, task, variant, int(seed)), path))
     return sorted(found, key=lambda item: (item[0].sweep, item[0].method, item[0].task,

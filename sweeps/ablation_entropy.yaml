@@ -6,11 +6,11 @@ tasks: [PushEnv-A]
 seeds: [0, 1, 2, 3, 4]
 axes:
   entropy:
-    H1: [++method.generator_learner.target_entropy=1.0]
-    H2: [++method.generator_learner.target_entropy=2.0]
-    H3: [++method.generator_learner.target_entropy=3.0]
-    H4: [++method.generator_learner.target_entropy=4.0]
-    H5: [++method.generator_learner.target_entropy=5.0]
+    H1: [method.generator_learner.target_entropy=1.0]
+    H2: [method.generator_learner.target_entropy=2.0]
+    H3: [method.generator_learner.target_entropy=3.0]
+    H4: [method.generator_learner.target_entropy=4.0]
+    H5: [method.generator_learner.target_entropy=5.0]
 defaults:
   scale: paper
   launcher: local

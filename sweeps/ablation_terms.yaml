@@ -8,9 +8,9 @@ seeds: [0, 1, 2, 3, 4]
 axes:
   objective:
     full: []
-    no_inter_skill_diversity: [++method.generator_learner.use_inter_skill_diversity=false]
-    no_intra_skill_diversity: [++method.generator_learner.use_intra_skill_diversity=false]
-    no_feasibility: [++method.generator_learner.use_feasibility=false]
+    no_inter_skill_diversity: [method.generator_learner.use_inter_skill_diversity=false]
+    no_intra_skill_diversity: [method.generator_learner.use_intra_skill_diversity=false]
+    no_feasibility: [method.generator_learner.use_feasibility=false]
 defaults:
   scale: paper
   launcher: local

@@ -160,7 +160,7 @@ def test_comparison_grid_is_every_method_task_and_five_seeds() -> None:
     ("ablation_skills.yaml", {"K1": "1", "K4": "4", "K16": "16", "K64": "64", "K256": "256"},
      "method.n_skills"),
     ("ablation_entropy.yaml", {f"H{h}": f"{h}.0" for h in range(1, 6)},
-     "++method.generator_learner.target_entropy"),
+     "method.generator_learner.target_entropy"),
 ])
 def test_ablation_axes(name: str, variants: dict[str, str], key: str) -> None:
     sweep = _load_file(name)
@@ -172,7 +172,7 @@ def test_ablation_terms_drops_each_term_once() -> None:
     sweep = _load_file("ablation_terms.yaml")
     assert sweep.variants["full"] == ()
     dropped = {ov for v, ovs in sweep.variants.items() if v != "full" for ov in ovs}
-    assert dropped == {f"++method.generator_learner.use_{t}=false"
+    assert dropped == {f"method.generator_learner.use_{t}=false"
                        for t in ("inter_skill_diversity", "intra_skill_diversity", "feasibility")}
 
 
@@ -423,10 +423,11 @@ def test_a_run_held_by_another_process_is_waited_for(tmp_path: Path,
     """A run directory locked by a live process (a killed sweep's job) is not written twice."""
     path = write_sweep(tmp_path, methods=["example-flat"], tasks=["PushEnv-A"])
     run_dir = tmp_path / "out" / "mini" / "example-flat" / "PushEnv-A" / "default" / "seed0"
-    holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, time; from pathlib import Path; "
-         "from slidebench.results import run_lock\n"
-         "with run_lock(Path(sys.argv[1])):\n print('locked', flush=True); time.sleep(3)",
+    holder = subprocess.Popen(       # holds the run directory's lock (a flock) for 3 s
+        [sys.executable, "-c", "import fcntl, os, sys, time\n"
+         "os.makedirs(sys.argv[1], exist_ok=True)\n"
+         "fd = os.open(os.path.join(sys.argv[1], '.lock'), os.O_RDWR | os.O_CREAT)\n"
+         "fcntl.flock(fd, fcntl.LOCK_EX); print('locked', flush=True); time.sleep(3)",
          str(run_dir)], stdout=subprocess.PIPE, text=True)
     assert holder.stdout.readline().strip() == "locked"
     started = time.time()
@@ -441,8 +442,8 @@ def test_a_run_held_by_another_process_is_waited_for(tmp_path: Path,
 def test_slide_ablation_sweep_from_the_command_line(tmp_path: Path) -> None:
     tiny = ["budget.pretrain_iters=40", "budget.target_iters=20", "budget.eval_every=20",
             "budget.eval_episodes=1", "budget.checkpoint_every=20", "method.stage.warmup=10",
-            "method.episode_buffer=16", "++method.generator_learner.batch_size=8",
-            "++method.sac.batch_size=16", "++method.dqn.batch_size=16"]
+            "method.episode_buffer=16", "method.generator_learner.batch_size=8",
+            "method.sac.batch_size=16", "method.dqn.batch_size=16"]
     result = subprocess.run(
         [sys.executable, "-m", "slidebench.sweep", str(sweeps_dir() / "ablation_skills.yaml"),
          "scale=smoke", "launcher=debug", "variants=[K1,K4]", "seeds=[0]",
@@ -463,3 +464,49 @@ def test_results_frame_is_what_the_figures_read(tmp_path: Path) -> None:
     frame = results.load(tmp_path / "out")
     assert frame.dtypes["seed"] == np.int64 and frame.dtypes["iteration"] == np.int64
     assert pd.api.types.is_float_dtype(frame.average_return)
+
+
+# --- a real Slurm (nox -s slurm stands one up on localhost; skipped elsewhere) -----------------
+
+needs_slurm = pytest.mark.skipif(os.environ.get("SLIDEBENCH_SLURM") != "1",
+                                 reason="needs the local Slurm of `nox -s slurm` (SLIDEBENCH_SLURM=1)")
+
+
+@needs_slurm
+def test_slurm_smoke_sweep(tmp_path: Path) -> None:
+    result = subprocess.run(
+        [sys.executable, "-m", "slidebench.sweep", str(sweeps_dir() / "ablation_skills.yaml"),
+         "scale=smoke", "launcher=slurm", "variants=[K4,K16]", "seeds=[0]", "slurm.mem_gb=1",
+         f"results_dir={tmp_path}"], capture_output=True, text=True, timeout=900)
+    assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
+    runs = results.runs(tmp_path)
+    assert len(runs) == 4 and set(runs.status) == {"complete"}     # 2 pre-training jobs, 2 runs
+    frame = results.load(tmp_path)
+    assert set(frame.variant) == {"K4", "K16"} and np.isfinite(frame.average_return).all()
+    logs = list((tmp_path / "ablation_skills" / ".submitit").glob("*/*_log.out"))
+    assert len(logs) == 4
+    accounting = subprocess.run(["sacct", "-n", "-X", "-o", "JobName%40,State", "-S", "now-1hours"],
+                                capture_output=True, text=True, check=True).stdout
+    assert "slidebench-ablation_skills" in accounting
+
+
+@needs_slurm
+def test_slurm_preempted_run_is_requeued_and_resumes_exactly(tmp_path: Path,
+                                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")]))
+    path = write_sweep(tmp_path, methods=["example-flat"], tasks=["PushEnv-A"],
+                       overrides=["budget.target_iters=400", "budget.eval_every=20",
+                                  "budget.eval_episodes=1", "budget.checkpoint_every=20"])
+    assert main([str(path), f"results_dir={tmp_path / 'reference'}"]) == 0
+    sweep, plan = prepare(str(path), ["launcher=slurm", "slurm.mem_gb=1", f"results_dir={tmp_path / 'out'}"])
+    job = launch.make_executor(sweep).submit(launch.RunJob(plan[0].to_run_config(), plan[0].imports))
+    deadline = time.time() + 300
+    while not (plan[0].path / "checkpoint.pt").is_file():
+        assert time.time() < deadline and not job.done(), job.stderr()
+        time.sleep(0.2)
+    job._interrupt()                 # what Slurm sends on preemption: SIGTERM, then USR2
+    assert Path(job.result()) == plan[0].path
+    log = job.stdout() or ""
+    assert "preempted" in log and "Requeued" in (job.stderr() or "") + log
+    reference = tmp_path / "reference" / "mini" / "example-flat" / "PushEnv-A" / "default" / "seed0"
+    assert (plan[0].path / "eval.csv").read_text() == (reference / "eval.csv").read_text()

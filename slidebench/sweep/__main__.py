@@ -30,7 +30,7 @@ def prepare(path: str, words: Sequence[str]) -> tuple[Sweep, list]:
 def _summary(table: pd.DataFrame) -> str:
     states = table.state.value_counts()
     shared = int((table.kind == "pretrain").sum())
-    users = int((table.needs != "").sum())
+    users = int((table.needs != "-").sum())
     return (f"{len(table)} jobs: " + ", ".join(f"{n} {s}" for s, n in states.items())
             + (f"; {shared} pre-training jobs shared by {users} target runs" if shared else ""))
 
@@ -42,7 +42,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("overrides", nargs="*", help="key=value: sweep keys or run-config overrides")
     parser.add_argument("--dry-run", action="store_true",
                         help="print the table of runs (and which are done) without running anything")
-    args = parser.parse_args(argv)
+    args = parser.parse_intermixed_args(argv)
     console = Console(markup=False, highlight=False, soft_wrap=True)
     try:
         sweep, plan = prepare(args.sweep, args.overrides)
@@ -51,8 +51,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             with pd.option_context("display.max_rows", None, "display.width", 250,
                                    "display.max_colwidth", 120):
                 print(table.to_string(index=False))
-            print(f"sweep {sweep.name}: scale={sweep.scale}, launcher={sweep.launcher}, results in "
-                  f"{sweep.root}")
+            print(f"sweep {sweep.name}: scale={sweep.scale}, launcher={sweep.launcher}; run directories: "
+                  f"{sweep.root}/<method>/<task>/<variant>/seed<seed>")
             print(_summary(table))
             check_conflicts(plan)
             return 0

@@ -33,8 +33,10 @@ from slidebench.methods.protocol import EnvInfo
 from slidebench.run import validate
 from slidebench.sweep.spec import GRID_KEYS, Sweep, SweepError
 
-# Config keys that do not change what a run computes (where it writes, where its skills come from).
+# Config keys that do not change what a run computes: where it writes, where its skills come from,
+# what it shows and records (record, record_*).
 NOT_IDENTITY = ("run_dir", "results_dir", "pretrained", "progress")
+NOT_IDENTITY_PREFIX = "record"
 
 
 @dataclass
@@ -209,7 +211,8 @@ def config_conflicts(run: PlannedRun) -> list[str]:
         return []
     stored = dict(_flatten(yaml.safe_load(stored_path.read_text()) or {}))
     planned = dict(_flatten(run.cfg))
-    keys = sorted((set(stored) | set(planned)) - set(NOT_IDENTITY))
+    keys = sorted(k for k in set(stored) | set(planned)
+                  if k not in NOT_IDENTITY and not k.startswith(NOT_IDENTITY_PREFIX))
     return [f"{k}: {stored.get(k, '<unset>')!r} on disk, {planned.get(k, '<unset>')!r} now"
             for k in keys if stored.get(k, "<unset>") != planned.get(k, "<unset>")]
 
@@ -242,8 +245,11 @@ def check_conflicts(plan: list[PlannedRun]) -> None:
 
 
 def plan_table(plan: list[PlannedRun]) -> pd.DataFrame:
-    """The dry-run table: one row per job with its state on disk and what it waits for."""
+    """The dry-run table: one row per job, its state on disk and the pre-training job it needs.
+
+    Its run directory is <sweep root>/<method>/<task>/<variant>/seed<seed>.
+    """
     return pd.DataFrame([{"state": disk_state(r), "kind": r.kind, "method": r.method, "task": r.task,
                           "variant": r.variant, "seed": r.seed,
-                          "needs": r.needs.name if r.needs is not None else "",
-                          "iterations": r.total, "path": str(r.path)} for r in plan])
+                          "needs": r.needs.name if r.needs is not None else "-",
+                          "iterations": r.total} for r in plan])
