@@ -337,6 +337,13 @@ def test_absent_sweeps_make_their_claims_inconclusive(tmp_path: Path, frame: pd.
     assert v[1] == Verdict.REPRODUCED and v[4] == v[5] == v[6] == Verdict.INCONCLUSIVE
     with pytest.raises(MissingRunsError, match="ablation_entropy/slide/PushEnv-A/H5/seed4"):
         report.build(only, oracle, tmp_path, sweeps_dir=None)
+    partial = _drop(frame, "ablation_skills", "slide", "PushEnv-A", "K4", 1)
+    partial = _drop(partial[partial["sweep"] != "ablation_entropy"], "ablation_skills", "slide", "PushEnv-A",
+                    "K4", 3)
+    with pytest.warns(UserWarning):
+        text = report.build(partial, oracle, tmp_path, sweeps_dir=None, allow_missing=True, **REPS)
+    assert "- `ablation_entropy: not run (all 25 runs missing)`" in text
+    assert "- `ablation_skills/slide/PushEnv-A/K4/seed{1,3} (no results)`" in text
 
 
 def test_report_text_has_every_section(tmp_path: Path, frame: pd.DataFrame, oracle: pd.DataFrame) -> None:

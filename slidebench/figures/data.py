@@ -230,6 +230,28 @@ def complete_runs(frame: pd.DataFrame, expected: pd.DataFrame, *, allow_missing:
     return rows.reset_index(drop=True), missing
 
 
+def missing_lines(missing: Sequence[MissingRun], expected: pd.DataFrame) -> list[str]:
+    """The missing runs in few lines: a sweep lacking every run is one line, otherwise one line per
+    (method, task, variant) with its seeds and reasons. For reports; errors list every run."""
+    lines = []
+    by_sweep: dict[str, list[MissingRun]] = {}
+    for m in missing:
+        by_sweep.setdefault(m.sweep, []).append(m)
+    for sweep, runs in by_sweep.items():
+        wanted = int((expected["sweep"] == sweep).sum())
+        if len(runs) >= wanted and all(r.reason == "no results" for r in runs):
+            lines.append(f"{sweep}: not run (all {wanted} runs missing)")
+            continue
+        groups: dict[tuple[str, str, str], list[MissingRun]] = {}
+        for r in runs:
+            groups.setdefault((r.method, r.task, r.variant), []).append(r)
+        for (method, task, variant), rs in groups.items():
+            reasons = ", ".join(sorted({r.reason for r in rs}))
+            seeds = ",".join(str(r.seed) for r in rs)
+            lines.append(f"{sweep}/{method}/{task}/{variant}/seed{{{seeds}}} ({reasons})")
+    return lines
+
+
 def missing_summary(missing: Iterable[MissingRun]) -> dict[tuple[str, str, str], list[int]]:
     """Missing seeds grouped by (method, task, variant): how the figures annotate what is absent."""
     out: dict[tuple[str, str, str], list[int]] = {}

@@ -46,7 +46,7 @@ import pandas as pd
 import yaml
 
 from slidebench.figures import data, stats, summary
-from slidebench.figures.data import ABLATION_TASK, ABLATIONS, COMPARISON, TARGETS, MissingRun
+from slidebench.figures.data import ABLATION_TASK, ABLATIONS, COMPARISON, TARGETS
 from slidebench.figures.plotting import method_label, parser
 from slidebench.figures.stats import Interval
 
@@ -400,7 +400,7 @@ def differences(budgets: Sequence[Mapping[str, Any]], seeds: int | None = None) 
 
 
 def render(claims: Sequence[Claim], *, tables: dict[str, pd.DataFrame] | None, compute: str,
-           differences_md: Sequence[str], missing: Sequence[MissingRun] = (),
+           differences_md: Sequence[str], missing: Sequence[str] = (),
            oracle: pd.DataFrame | None = None, figures: Sequence[str] = ()) -> str:
     """The whole REPORT.md as a string (pure: everything it shows arrives as an argument)."""
     out = ["# Reproduction report: SLIDE (Fang et al., RSS 2021)", "",
@@ -411,8 +411,8 @@ def render(claims: Sequence[Claim], *, tables: dict[str, pd.DataFrame] | None, c
                   [[str(c.number), c.statement, f"**{c.verdict}**"] for c in claims]),
            ""]
     if missing:
-        out += ["**Missing runs** (drawn and counted as missing, `--allow-missing`): "
-                + ", ".join(f"`{m}`" for m in missing), ""]
+        out += ["**Missing runs** (left out of every number below, `--allow-missing`):", ""]
+        out += [f"- `{line}`" for line in missing] + [""]
     out += ["## Scale and compute used", "", compute, ""]
     if figures:
         out += ["## Figures", ""] + [f"![{f}]({f})" for f in figures] + [""]
@@ -475,7 +475,8 @@ def build(frame: pd.DataFrame, oracle: pd.DataFrame, root: str | Path, *,
     seeds = int(final.groupby(["sweep", "method", "task", "variant"])["seed"].nunique().max()) \
         if not final.empty else None
     return render(claims, tables=tables, compute=compute_section(compute, scale_budgets()),
-                  differences_md=differences(budgets, seeds), missing=missing, oracle=oracle, figures=figures)
+                  differences_md=differences(budgets, seeds),
+                  missing=data.missing_lines(missing, expected), oracle=oracle, figures=figures)
 
 
 def main(argv: list[str] | None = None) -> int:
