@@ -234,7 +234,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 def _table(results: dict[str, Any]) -> str:
     lines = ["recording benchmark (recorder time is timed apart from the rest of the same loop)",
-             f"{'case':28s} {'steps':>6s} {'us/step':>8s} {'capture':>8s} {'write':>7s} "
+             f"{'case':36s} {'steps':>6s} {'us/step':>8s} {'capture':>8s} {'write':>7s} "
              f"{'steps/s':>8s} {'B/step':>7s} {'base ms':>8s} {'overhead':>9s}"]
     rows = [(f"every episode, {n} (env only)", r, r["env_ms_per_step"])
             for n, r in results["envs"].items()]
@@ -242,7 +242,7 @@ def _table(results: dict[str, Any]) -> str:
         r = results["training"]
         rows.append(("every episode, training run", r, r["ms_per_iteration"]))
     for label, r, base in rows:
-        lines.append(f"{label:28s} {r['recorded_steps']:6d} {r['us_per_recorded_step']:8.1f} "
+        lines.append(f"{label:36s} {r['recorded_steps']:6d} {r['us_per_recorded_step']:8.1f} "
                      f"{r['capture_us_per_step']:8.1f} {r['write_us_per_step']:7.1f} "
                      f"{r['steps_written_per_s']:8d} {r['bytes_per_step']:7d} {base:8.2f} "
                      f"{100 * r['overhead']:8.2f}%")
