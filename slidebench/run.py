@@ -167,7 +167,9 @@ def run(cfg: Mapping[str, Any]) -> Path:
 
     def on_checkpoint() -> None:
         if loop.state.phase == "target" and not rundir.skills.is_file() and loop.method.pretrains:
-            torch.save(loop.method.skills_state_dict(), rundir.skills)
+            tmp = rundir.skills.with_name("skills.pt.tmp")   # whole or absent: other runs load it
+            torch.save(loop.method.skills_state_dict(), tmp)
+            os.replace(tmp, rundir.skills)
         state = {"method": loop.method.state_dict(), "loop": loop.rng_state(),
                  "torch_rng": torch.get_rng_state(),
                  "rows": {"eval": rundir.rows(rundir.eval_csv),
