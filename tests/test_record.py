@@ -426,47 +426,62 @@ def test_smoke_run_records_by_default_and_the_switch_turns_it_off(tmp_path: Path
         run(_stub_config(run_config, "record_pretrain_every=-1", f"run_dir={tmp_path / 'bad'}"))
 
 
-def test_resumed_run_records_each_episode_once(tmp_path: Path, run_config) -> None:
-    whole = run(_stub_config(run_config, *TINY, f"run_dir={tmp_path / 'whole'}"))
-    crashed = tmp_path / "crashed"
-    SkillStub.crash_after = 70        # in the 4th pre-training episode, after the 40-it checkpoint
+def _crash(run_config, run_dir: Path, after: int) -> None:
+    """Run TINY with the stub raising at its `after + 1`-th action (a killed process)."""
+    SkillStub.crash_after = after
     try:
         with pytest.raises(KeyboardInterrupt):
-            run(_stub_config(run_config, *TINY, f"run_dir={crashed}"))
+            run(_stub_config(run_config, *TINY, f"run_dir={run_dir}"))
     finally:
         SkillStub.crash_after = None
+
+
+def _timeline(run_dir: Path) -> tuple[list[int], list[tuple[int, int]], list[tuple[int, list[int]]]]:
+    """Of a finished run, in action order: pre-training episode lengths, target training
+    episodes (start iteration, length) and evaluation rounds (iteration, episode lengths)."""
+    rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").open()]
+    ends = {phase: [r["iteration"] for r in rows if r["phase"] == phase]
+            for phase in ("pretrain", "target")}
+    pre = list(np.diff([0, *ends["pretrain"]]))
+    starts = [0, *ends["target"][:-1]]
+    target = list(zip(starts, np.diff([0, *ends["target"]]), strict=True))
+    rounds: dict[int, list[int]] = {}
+    for e in read_episodes(run_dir, evaluation=True):
+        rounds.setdefault(e.iteration, []).append(e.steps)
+    return pre, target, sorted(rounds.items())
+
+
+def test_resumed_run_records_each_episode_once(tmp_path: Path, run_config) -> None:
+    whole = run(_stub_config(run_config, *TINY, f"run_dir={tmp_path / 'whole'}"))
+    pre, target, rounds = _timeline(whole)
+    # Killed in the 4th pre-training episode, after the checkpoint of the 2nd or 3rd: the window's
+    # .tmp holds 3 episodes; the resumed run keeps those before its checkpoint, records the rest.
+    crashed = tmp_path / "crashed"
+    _crash(run_config, crashed, sum(pre[:3]) + pre[3] // 2)
     left = list((crashed / "recordings").iterdir())
     assert [p.name for p in left] == ["pretrain-00000000.mcap.tmp"]
     with pytest.warns(RuntimeWarning):
         assert len(read_episodes(left[0])) == 3      # the episode in flight is lost, no more
     run(_stub_config(run_config, *TINY, f"run_dir={crashed}"))
     assert _fingerprint(crashed) == _fingerprint(whole)
-    # A killed target stage: the last checkpoint is the stage switch, before evaluation round 0,
-    # whose file was already finished; the resumed run evaluates again and rewrites that file.
+    # Killed in the first target training episode: the last checkpoint is the stage switch, before
+    # evaluation round 0, whose file was already finished; the resumed run rewrites that file.
     again = tmp_path / "again"
-    SkillStub.crash_after = 150       # pre-training 100 actions, round 0 40, then training
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            run(_stub_config(run_config, *TINY, f"run_dir={again}"))
-    finally:
-        SkillStub.crash_after = None
+    _crash(run_config, again, sum(pre) + sum(rounds[0][1]) + target[0][1] // 2)
     assert sorted(p.name for p in (again / "recordings").iterdir()) == \
         ["eval-00000000.mcap", "pretrain-00000000.mcap"]
     first_try = (again / "recordings" / "eval-00000000.mcap").stat().st_mtime_ns
     run(_stub_config(run_config, *TINY, f"run_dir={again}"))
     assert (again / "recordings" / "eval-00000000.mcap").stat().st_mtime_ns > first_try
     assert _fingerprint(again) == _fingerprint(whole)
-    # Killed in the middle of an evaluation round: its .tmp holds the round's first episode;
-    # the resumed run (from the checkpoint before the round) records the whole round again.
+    # Killed in the middle of evaluation round 1: its .tmp holds the round's first episode; the
+    # resumed run (from a checkpoint before the round) records the whole round again.
     mid = tmp_path / "mid"
-    SkillStub.crash_after = 185       # round 20 runs actions 160-200 (checkpoint at 160)
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            run(_stub_config(run_config, *TINY, f"run_dir={mid}"))
-    finally:
-        SkillStub.crash_after = None
+    iteration, lengths = rounds[1]
+    before = sum(pre) + sum(rounds[0][1]) + sum(n for s, n in target if s < iteration)
+    _crash(run_config, mid, before + lengths[0] + lengths[1] // 2)
     with pytest.warns(RuntimeWarning):
-        assert len(read_episodes(mid / "recordings" / "eval-00000020.mcap.tmp")) == 1
+        assert len(read_episodes(mid / "recordings" / f"eval-{iteration:08d}.mcap.tmp")) == 1
     run(_stub_config(run_config, *TINY, f"run_dir={mid}"))
     assert _fingerprint(mid) == _fingerprint(whole)
     assert not list((mid / "recordings").glob("*.tmp"))
