@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -16,7 +18,7 @@ from slidebench.envs.registry import make_env
 from slidebench.envs.spec import targets
 
 
-def episode_return(env, policy) -> float:  # type: ignore[no-untyped-def]
+def episode_return(env: Any, policy: Callable[[Any], np.ndarray]) -> float:
     """Undiscounted return of one episode of `policy` (timestep -> action)."""
     timestep = env.reset()
     total = 0.0
@@ -24,6 +26,11 @@ def episode_return(env, policy) -> float:  # type: ignore[no-untyped-def]
         timestep = env.step(policy(timestep))
         total += float(timestep.reward)
     return total
+
+
+def uniform_policy(spec: Any, rng: np.random.Generator) -> Callable[[Any], np.ndarray]:
+    """Uniform-random actions within an action spec: the floor every learner must beat."""
+    return lambda _timestep: rng.uniform(spec.minimum, spec.maximum)
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -37,10 +44,9 @@ def main(argv: list[str] | None = None) -> None:
         env = make_env(name, seed=args.seed)
         policy = oracle(env)
         spec = env.action_spec()
-        rng = np.random.default_rng(args.seed)
         ours = [episode_return(env, policy) for _ in range(args.episodes)]
-        rand = [episode_return(env, lambda _t: rng.uniform(spec.minimum, spec.maximum))
-                for _ in range(args.episodes)]
+        rand = [episode_return(env, uniform_policy(spec, np.random.default_rng(args.seed + i)))
+                for i in range(args.episodes)]
         print(f"{name:<11} {np.mean(ours):>12.2f} ± {np.std(ours):<5.2f} {np.mean(rand):>12.2f} "
               f"{time.perf_counter() - start:>6.1f}")
 

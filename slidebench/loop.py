@@ -149,7 +149,9 @@ class Loop:
 
     def evaluate(self) -> list[float]:
         """Returns of `eval_episodes` greedy episodes on the target task."""
-        context = EpisodeContext("target", self.state.iteration, evaluation=True,
+        # The nominal iteration of this round (the one eval.csv logs), not the episode boundary
+        # where it happened to run.
+        context = EpisodeContext("target", self.state.next_eval, evaluation=True,
                                  index=self.state.next_eval // self.budget.eval_every)
         return [float(run_episode(self.eval_env, self.method, self.layout, context, learn=False,
                                   observers=self.observers)[0].rewards.sum())
@@ -161,6 +163,7 @@ class Loop:
         while True:
             if s.phase == "pretrain" and s.iteration >= b.pretrain_iters:
                 s.phase, s.iteration, s.next_eval, s.episodes = "target", 0, 0, 0
+                self._since_checkpoint = 0
                 self._on_checkpoint()
             if s.phase == "target" and s.next_eval <= s.iteration and s.next_eval <= b.target_iters:
                 self._on_eval(s.next_eval, self.evaluate())
