@@ -10,7 +10,7 @@
 # database files and the pid files of the daemons started here (run/*.pid).
 set -euo pipefail
 DIR=${SLURM_DIR:-/tmp/slidebench-slurm}
-CPUS=${SLURM_CPUS:-$(nproc)}
+CPUS=${SLURM_CPUS:-$(env -u OMP_NUM_THREADS -u OMP_THREAD_LIMIT nproc)}   # nproc obeys OMP_NUM_THREADS
 DB_PORT=${SLURM_DB_PORT:-3307}
 
 if [ "$(id -u)" != 0 ]; then

@@ -11,7 +11,6 @@ import sys
 from collections.abc import Sequence
 
 import pandas as pd
-from rich.console import Console
 
 from slidebench import methods
 from slidebench.envs.spec import targets
@@ -43,7 +42,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--dry-run", action="store_true",
                         help="print the table of runs (and which are done) without running anything")
     args = parser.parse_intermixed_args(argv)
-    console = Console(markup=False, highlight=False, soft_wrap=True)
     try:
         sweep, plan = prepare(args.sweep, args.overrides)
         if args.dry_run:
@@ -56,9 +54,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(_summary(table))
             check_conflicts(plan)
             return 0
-        console.print(f"[sweep] {sweep.name}: {len(plan)} jobs, scale={sweep.scale}, "
-                      f"launcher={sweep.launcher}, results in {sweep.root}", highlight=False)
-        tasks = execute(sweep, plan, console)
+        print(f"[sweep] {sweep.name}: {len(plan)} jobs, scale={sweep.scale}, launcher={sweep.launcher}, "
+              f"results in {sweep.root}", flush=True)
+        tasks = execute(sweep, plan)
     except SweepError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -66,10 +64,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     failed = [t for t in tasks if t.state == "failed"]
     for t in failed:
-        console.print(f"failed: {t.run.name}: {t.error}" + (f" (log: {t.log})" if t.log else ""),
-                      highlight=False, markup=False)
-    console.print(f"[sweep] {len(tasks) - len(failed)}/{len(tasks)} jobs complete, {len(failed)} failed; "
-                  f"results: {sweep.root}", highlight=False)
+        print(f"failed: {t.run.name}: {t.error}" + (f" (log: {t.log})" if t.log else ""))
+    print(f"[sweep] {len(tasks) - len(failed)}/{len(tasks)} jobs complete, {len(failed)} failed; "
+          f"results: {sweep.root}")
     return 1 if failed else 0
 
 

@@ -22,11 +22,10 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 import submitit
-from rich.console import Console
-from rich.progress import BarColumn, Progress, TaskProgressColumn, TextColumn, TimeElapsedColumn
+from tqdm import tqdm
 
 from slidebench import results
 from slidebench.run import RunDir, run
@@ -152,20 +151,17 @@ def _fmt_seconds(seconds: float) -> str:
 
 
 class Status:
-    """The live status: counts, iterations done, ETA; a bar on a terminal, lines otherwise."""
+    """The live status: counts, iterations done, ETA; a tqdm bar on a terminal, lines otherwise."""
 
-    def __init__(self, tasks: list[Task], console: Console, every_s: float = 30.0) -> None:
-        self.tasks, self.console, self.every_s = tasks, console, every_s
+    def __init__(self, tasks: list[Task], stream: TextIO, every_s: float = 30.0) -> None:
+        self.tasks, self.stream, self.every_s = tasks, stream, every_s
         self.started = time.time()
         self.at_start = sum(t.progress for t in tasks)
         self.last_line = 0.0
-        self.progress: Progress | None = None
-        if console.is_terminal:
-            self.progress = Progress(TextColumn("{task.description}"), BarColumn(),
-                                     TaskProgressColumn(), TimeElapsedColumn(),
-                                     TextColumn("ETA {task.fields[eta]}"), console=console,
-                                     transient=False)
-            self.bar = self.progress.add_task("", total=1, eta="?")
+        self.bar: tqdm | None = None
+        if stream.isatty():
+            self.bar = tqdm(total=max(self.total(), 1), initial=self.at_start, file=stream, unit="it",
+                            dynamic_ncols=True, bar_format="{desc} {bar} {percentage:3.0f}% {elapsed}")
 
     def counts(self) -> dict[str, int]:
         out = {"done": 0, "running": 0, "failed": 0, "pending": 0}
@@ -173,9 +169,16 @@ class Status:
             out["running" if t.state == "attached" else t.state] += 1
         return out
 
+    def done(self) -> int:
+        return sum(t.progress for t in self.tasks)
+
+    def total(self) -> int:
+        """Iterations of the whole sweep (a failed job counts as far as it got)."""
+        return sum(t.run.total if t.state != "failed" else t.progress for t in self.tasks)
+
     def eta(self) -> str:
-        done = sum(t.progress for t in self.tasks)
-        total = sum(t.run.total if t.state != "failed" else t.progress for t in self.tasks)
+        """Iterations left over the rate of this sweep so far (runs done before it do not count)."""
+        done, total = self.done(), self.total()
         rate = (done - self.at_start) / max(time.time() - self.started, 1e-9)
         if done >= total:
             return "0m00s"
@@ -187,30 +190,30 @@ class Status:
                 f"{c['pending']} pending")
 
     def update(self, force: bool = False) -> None:
-        done = sum(t.progress for t in self.tasks)
-        total = sum(t.run.total if t.state != "failed" else t.progress for t in self.tasks)
-        if self.progress is not None:
-            self.progress.update(self.bar, description=self.line(), completed=done,
-                                 total=max(total, 1), eta=self.eta())
+        if self.bar is not None:
+            self.bar.total = max(self.total(), 1)
+            self.bar.n = self.done()
+            self.bar.set_description_str(f"{self.line()}, ETA {self.eta()}", refresh=False)
+            self.bar.refresh()
         elif force or time.time() - self.last_line >= self.every_s:
             self.last_line = time.time()
-            self.console.print(f"[sweep] {self.line()}, {100 * done / max(total, 1):.0f}% of "
-                               f"iterations, elapsed {_fmt_seconds(time.time() - self.started)}, "
-                               f"ETA {self.eta()}", highlight=False)
+            self.event(f"[sweep] {self.line()}, {100 * self.done() / max(self.total(), 1):.0f}% of "
+                       f"iterations, elapsed {_fmt_seconds(time.time() - self.started)}, ETA {self.eta()}")
 
     def event(self, text: str) -> None:
-        self.console.print(text, highlight=False)
+        if self.bar is not None:
+            self.bar.write(text, file=self.stream)
+        else:
+            print(text, file=self.stream, flush=True)
 
     def __enter__(self) -> Status:
-        if self.progress is not None:
-            self.progress.start()
         self.update(force=True)
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.update(force=True)
-        if self.progress is not None:
-            self.progress.stop()
+        if self.bar is not None:
+            self.bar.close()
 
 
 def _initial(run: PlannedRun) -> Task:
@@ -277,10 +280,17 @@ def _submit(executor: submitit.Executor, ready: Sequence[Task], array: bool) -> 
         task.job, task.state = job, "running"
 
 
-def execute(sweep: Sweep, plan: list[PlannedRun], console: Console | None = None,
+def execute(sweep: Sweep, plan: list[PlannedRun], stream: TextIO | None = None,
             poll_s: float | None = None) -> list[Task]:
-    """Run every job of the plan that is not complete yet; returns the tasks with their outcome."""
-    console = console or Console(markup=False, highlight=False, soft_wrap=True)
+    """Run every job of the plan that is not complete yet; returns the tasks with their outcome.
+
+    Progress and failures are written to `stream` (default stdout) as they happen.
+    """
+    stream = stream or sys.stdout
+
+    def say(text: str) -> None:
+        print(text, file=stream, flush=True)
+
     check_conflicts(plan)
     executor = make_executor(sweep)
     for var in THREAD_VARS:      # inherited by local and Slurm jobs: one thread per run
@@ -292,13 +302,13 @@ def execute(sweep: Sweep, plan: list[PlannedRun], console: Console | None = None
     tasks = [_initial(run) for run in plan]
     skipped = sum(t.skipped for t in tasks)
     if skipped:
-        console.print(f"[sweep] {skipped} of {len(tasks)} jobs already complete: skipped", highlight=False)
+        say(f"[sweep] {skipped} of {len(tasks)} jobs already complete: skipped")
     attached = sum(t.state == "attached" for t in tasks)
     if attached:
-        console.print(f"[sweep] {attached} jobs are being run by another process (an earlier "
-                      "sweep's job): waiting for them", highlight=False)
+        say(f"[sweep] {attached} jobs are being run by another process (an earlier sweep's job): "
+            "waiting for them")
     try:
-        with Status(tasks, console) as status:
+        with Status(tasks, stream) as status:
             while True:
                 _poll(tasks, status, debug)
                 busy = sum(t.state in ("running", "attached") for t in tasks)
@@ -316,7 +326,7 @@ def execute(sweep: Sweep, plan: list[PlannedRun], console: Console | None = None
         live = [t for t in tasks if t.state == "running" and t.job is not None and not debug]
         for t in live:
             t.job.cancel(check=False)  # type: ignore[union-attr]
-        console.print(f"[sweep] interrupted: cancelled {len(live)} running jobs; the same command "
-                      "resumes them from their checkpoints", highlight=False)
+        say(f"[sweep] interrupted: cancelled {len(live)} running jobs; the same command resumes them "
+            "from their checkpoints")
         raise
     return tasks
