@@ -14,7 +14,15 @@ from dm_control import mjcf
 
 from slidebench.envs import objects as objs
 from slidebench.envs.spec import Params, TaskSpace
-from slidebench.envs.tabletop import N_SLOTS, ParamsSource, TabletopTask, Workspace, object_state
+from slidebench.envs.tabletop import (
+    DEFAULT_MOTION,
+    N_SLOTS,
+    Motion,
+    ParamsSource,
+    TabletopTask,
+    Workspace,
+    object_state,
+)
 
 REWARD_SCALE = 5.0   # reward per metre of progress; our choice: an object ~0.3 m away is worth ~1.5
 
@@ -35,8 +43,9 @@ class PushTask(TabletopTask):
     actuated_fingers = False
     workspace = Workspace(low=(-0.3, -0.3, -0.01), high=(0.3, 0.3, 0.25))
 
-    def __init__(self, space: TaskSpace, params: ParamsSource, seed: int | None) -> None:
-        super().__init__(space, params, seed)
+    def __init__(self, space: TaskSpace, params: ParamsSource, seed: int | None,
+                 motion: Motion = DEFAULT_MOTION) -> None:
+        super().__init__(space, params, seed, motion)
         self._previous = np.zeros(N_SLOTS)
 
     def goals(self, params: Params | None = None) -> dict[str, tuple[np.ndarray, float]]:

@@ -51,6 +51,9 @@ class Motion:
     max_travel: float = 0.15
 
 
+DEFAULT_MOTION = Motion()
+
+
 @dataclass(frozen=True)
 class Workspace:
     """Axis-aligned box that normalised actions in [-1, 1] map onto (fingertip position, m)."""
@@ -105,7 +108,7 @@ class TabletopTask(composer.Task, abc.ABC):
     home = (0.0, 0.0, 0.2)
 
     def __init__(self, space: TaskSpace, params: ParamsSource, seed: int | None,
-                 motion: Motion = Motion()) -> None:
+                 motion: Motion = DEFAULT_MOTION) -> None:
         self._space = space
         self._params_source = params
         self._fixed = space.validate(params) if isinstance(params, Mapping) else None

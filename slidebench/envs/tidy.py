@@ -15,7 +15,15 @@ from dm_control import mjcf
 from slidebench.envs import objects as objs
 from slidebench.envs.robot import FINGER_TRAVEL
 from slidebench.envs.spec import Params, TaskSpace
-from slidebench.envs.tabletop import N_SLOTS, ParamsSource, TableArena, TabletopTask, Workspace
+from slidebench.envs.tabletop import (
+    DEFAULT_MOTION,
+    N_SLOTS,
+    Motion,
+    ParamsSource,
+    TableArena,
+    TabletopTask,
+    Workspace,
+)
 
 RACK_Y = (0.26, -0.26)     # rack0 on the robot's left, rack1 on its right
 RACK_X = 0.05
@@ -33,9 +41,10 @@ class TidyTask(TabletopTask):
     spawn_low = (-0.2, -0.12)
     spawn_high = (0.2, 0.12)
 
-    def __init__(self, space: TaskSpace, params: ParamsSource, seed: int | None) -> None:
+    def __init__(self, space: TaskSpace, params: ParamsSource, seed: int | None,
+                 motion: Motion = DEFAULT_MOTION) -> None:
         self._rack_bodies: list[dict[str, mjcf.Element]] = []
-        super().__init__(space, params, seed)
+        super().__init__(space, params, seed, motion)
         self._rewarded = np.zeros(N_SLOTS, dtype=bool)
 
     def _build_family(self, arena: TableArena) -> None:
