@@ -437,8 +437,6 @@ def test_a_run_held_by_another_process_is_waited_for(tmp_path: Path,
     assert holder.wait() == 0 and results.status(run_dir) == "complete"
 
 
-@pytest.mark.skipif(not (TESTS.parent / "slidebench" / "dqn.py").is_file(),
-                    reason="SLIDE needs slidebench/dqn.py")
 def test_slide_ablation_sweep_from_the_command_line(tmp_path: Path) -> None:
     tiny = ["budget.pretrain_iters=40", "budget.target_iters=20", "budget.eval_every=20",
             "budget.eval_episodes=1", "budget.checkpoint_every=20", "method.stage.warmup=10",

@@ -143,12 +143,12 @@ def _check_method(cfg: Mapping[str, Any], info: EnvInfo, variant: str) -> None:
                          ) from None
 
 
-def _with(base: dict[str, Any], sweep: Sweep, task: str, seed: int, folder: str, variant: str,
-          pretrain_only: bool) -> dict[str, Any]:
+def _with(base: dict[str, Any], sweep: Sweep, method: str, task: str, seed: int, folder: str,
+          variant: str, pretrain_only: bool) -> dict[str, Any]:
     cfg = copy.deepcopy(base)
     cfg.update(task=task, seed=seed, pretrained=None, pretrain_only=pretrain_only,
                results_dir=str(sweep.results_dir),
-               run_dir=str(sweep.root / cfg["method"]["name"] / folder / variant / f"seed{seed}"))
+               run_dir=str(sweep.root / method / folder / variant / f"seed{seed}"))
     try:
         validate(cfg)
     except ValueError as err:
@@ -168,6 +168,10 @@ def build_plan(sweep: Sweep) -> list[PlannedRun]:
                                  f"slidebench/conf/method/{method}.yaml; configs: "
                                  f"{', '.join(sorted(method_configs))}")
         bases = {(m, v): _base_config(sweep, m, v) for m in sweep.methods for v in sweep.variants}
+    for (method, variant), base in bases.items():
+        if base["method"]["name"] != method:
+            raise SweepError(f"methods: slidebench/conf/method/{method}.yaml (variant {variant!r}) sets "
+                             f"name: {base['method']['name']!r}; it must be {method!r}")
     families = list(dict.fromkeys(family_of(t) for t in sweep.tasks))
     infos = {f: env_info(make_env(next(t for t in sweep.tasks if family_of(t) == f), seed=0))
              for f in families}
@@ -184,13 +188,13 @@ def build_plan(sweep: Sweep) -> list[PlannedRun]:
             if split:
                 for family in families:
                     job = PlannedRun("pretrain", method, family, variant, seed,
-                                     _with(base, sweep, next(iter(targets(family))), seed, family,
-                                           variant, pretrain_only=True), imports=imports)
+                                     _with(base, sweep, method, next(iter(targets(family))), seed,
+                                           family, variant, pretrain_only=True), imports=imports)
                     shared[family] = job
                     pretrains.append(job)
             for task in sweep.tasks:
                 plain.append(PlannedRun("run", method, task, variant, seed,
-                                        _with(base, sweep, task, seed, task, variant, False),
+                                        _with(base, sweep, method, task, seed, task, variant, False),
                                         needs=shared.get(family_of(task)), imports=imports))
     order = {seed: i for i, seed in enumerate(sweep.seeds)}
     return sorted(pretrains + plain, key=lambda r: (order[r.seed], r.kind != "pretrain"))
