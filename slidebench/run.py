@@ -82,8 +82,8 @@ def validate(cfg: Mapping[str, Any]) -> tuple[Budget, Path]:
     pretrain_only = cfg.get("pretrain_only", False)
     if not isinstance(pretrain_only, bool):
         raise ValueError(f"pretrain_only: got {pretrain_only!r}, expected true or false")
-    if pretrain_only and not (constructor.pretrains and budget.pretrain_iters > 0
-                                     and cfg["pretrained"] is None):
+    pretrains = getattr(constructor, "pretrains", False)
+    if pretrain_only and not (pretrains and budget.pretrain_iters > 0 and cfg["pretrained"] is None):
         raise ValueError(f"pretrain_only: method {cfg['method']['name']!r} has no pre-training stage "
                          "here (it needs pretrains, budget.pretrain_iters > 0 and no pretrained)")
     run_dir = Path(cfg["run_dir"] or Path(cfg["results_dir"]) / "runs" / cfg["method"]["name"]

@@ -508,3 +508,14 @@ def test_slurm_preempted_run_is_requeued_and_resumes_exactly(tmp_path: Path,
     assert "preempted" in log and "Requeued" in (job.stderr() or "") + log
     reference = tmp_path / "reference" / "mini" / "example-flat" / "PushEnv-A" / "default" / "seed0"
     assert (plan[0].path / "eval.csv").read_text() == (reference / "eval.csv").read_text()
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["method=example-flat", "pretrain_only=true"], "'example-flat' has no pre-training stage"),
+    (["method=example-skills", "pretrain_only=true", "budget.pretrain_iters=0"], "no pre-training stage"),
+    (["method=example-skills", "pretrain_only=yes"], "pretrain_only: got 'yes'"),
+])
+def test_run_pretrain_only_is_checked(tmp_path: Path, run_config, overrides: list[str], message: str) -> None:
+    from slidebench.run import run
+    with pytest.raises(ValueError, match=message):
+        run(run_config(f"run_dir={tmp_path / 'r'}", *overrides))

@@ -74,9 +74,9 @@ def make_executor(sweep: Sweep) -> submitit.Executor:
     if sweep.launcher == "debug":
         return submitit.DebugExecutor(folder)
     if sweep.launcher == "local":
-        executor = submitit.LocalExecutor(folder)
-        executor.update_parameters(timeout_min=sweep.local.timeout_min)
-        return executor
+        local = submitit.LocalExecutor(folder)
+        local.update_parameters(timeout_min=sweep.local.timeout_min)
+        return local
     if shutil.which("sbatch") is None:
         raise SweepError("launcher=slurm: sbatch is not on PATH (no Slurm client here); valid "
                          "launchers here: local, debug")

@@ -195,7 +195,7 @@ def _settings(cls: type, where: str, base: Any, updates: Mapping[str, Any]) -> A
     if not isinstance(base, dict):
         raise SweepError(f"{where}: expected a mapping, got {base!r}")
     try:
-        settings = build(cls, {**base, **updates}, where)
+        settings: Any = build(cls, {**base, **updates}, where)
     except ValueError as err:
         raise SweepError(str(err)) from None
     for f in dataclasses.fields(settings):
@@ -271,7 +271,7 @@ def load_sweep(path: str | Path, args: Sequence[str] = (), *, methods: Sequence[
         wanted = _string_list("variants", cli["variants"])
         for v in wanted:
             if v not in variants:
-                raise SweepError(f"variants: unknown variant {v!r}; valid: {_choices(variants)}")
+                raise SweepError(f"variants: unknown variant {v!r}; valid: {_choices(list(variants))}")
         variants = {v: variants[v] for v in wanted}
     scale = defaults.get("scale", "paper")
     if scale not in scales:
