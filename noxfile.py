@@ -41,10 +41,10 @@ def demo(session: nox.Session) -> None:
 
 @nox.session
 def lint(session: nox.Session) -> None:
-    """ruff over everything, mypy over the public modules."""
+    """ruff over everything, mypy over the package."""
     install(session)
     session.run("ruff", "check", "slidebench", "tests", "noxfile.py")
-    session.run("mypy", "slidebench/envs", "slidebench/nets.py")
+    session.run("mypy", "slidebench")
 
 
 # --- Figures and reproductions (issue 7) -----------------------------------------------------

@@ -88,7 +88,9 @@ def run_episode(env: TabletopEnvironment, method: Method, layout: ObsLayout,
     for observer in observers:
         observer.on_episode_start(env, context, timestep)
     obs = [layout.flatten(timestep.observation)]
-    actions, rewards, metrics = [], [], {}
+    actions: list[np.ndarray] = []
+    rewards: list[float] = []
+    metrics: dict[str, float] = {}
     while not timestep.last():
         action = method.act(obs[-1], phase, explore)
         timestep = env.step(action)

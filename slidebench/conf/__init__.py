@@ -29,7 +29,7 @@ def defaults_of(cls: type) -> dict[str, Any]:
     """A dataclass's defaults as a plain config node (tuples as lists)."""
     out: dict[str, Any] = {}
     for f in dataclasses.fields(cls):
-        value = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc]
+        value = f.default if f.default is not dataclasses.MISSING else f.default_factory()  # type: ignore[misc,operator]
         out[f.name] = list(value) if isinstance(value, tuple) else value
     return out
 
