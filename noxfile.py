@@ -10,6 +10,7 @@ nox.options.reuse_existing_virtualenvs = True
 nox.options.sessions = ["lint", "tests"]
 
 TORCH = "torch==2.13.0"
+FIGURES = ("python", "-m", "slidebench.figures")
 ENV = {"MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
 
 
@@ -27,9 +28,15 @@ def tests(session: nox.Session) -> None:
 
 @nox.session
 def smoke(session: nox.Session) -> None:
-    """Fast end-to-end check: the demo with few episodes."""
+    """End-to-end check for CI: the demo, then one seed of the whole comparison sweep at
+    scale=smoke (all six methods x six targets, 44 jobs, ~7 min on 2 cores), then Fig. 6 from it."""
     install(session)
     session.run("python", "-m", "slidebench.demo", "--episodes", "2", env=ENV)
+    results = session.create_tmp() + "/smoke-results"
+    session.run("python", "-m", "slidebench.sweep", "sweeps/comparison.yaml", "scale=smoke",
+                "seeds=[0]", f"results_dir={results}", *session.posargs, env=ENV)
+    session.run(*FIGURES, "fig6", "--results", results, "--out", f"{results}/paper",
+                "--allow-missing", env=ENV)
 
 
 @nox.session
@@ -49,14 +56,14 @@ def lint(session: nox.Session) -> None:
 
 # --- Figures and reproductions (issue 7) -----------------------------------------------------
 
-FIGURES = ("python", "-m", "slidebench.figures")
 SWEEP_DEFAULTS = ("scale=mini", "launcher=local")
 FIG6_SWEEPS = ("comparison",)
 FIG7_SWEEPS = ("ablation_terms", "ablation_skills", "ablation_entropy")
 
 # Prints the number of jobs and an estimated time for `python -m slidebench.sweep SWEEP WORDS...`:
 # iterations still to run x seconds per iteration (timed from this sweep's completed jobs, else
-# DEFAULT_S_PER_ITER: SLIDE at scale=smoke on the 2-core development machine, start-up included)
+# DEFAULT_S_PER_ITER: SLIDE at scale=mini (compiled updates) on the 2-core development machine,
+# start-up included)
 # / the jobs run at once (local: max_parallel or the cores; slurm: array_parallelism).
 ESTIMATE = """
 import sys
@@ -64,7 +71,7 @@ from slidebench import results
 from slidebench.sweep.__main__ import prepare
 from slidebench.sweep.launch import cores
 from slidebench.sweep.plan import disk_state
-DEFAULT_S_PER_ITER = 0.076
+DEFAULT_S_PER_ITER = 0.011
 sweep, plan = prepare(sys.argv[1], sys.argv[2:])
 done = [r for r in plan if disk_state(r) == "complete"]
 todo = [r for r in plan if disk_state(r) != "complete"]

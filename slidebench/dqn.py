@@ -59,9 +59,10 @@ class DQNConfig:
     DQN schedule)."""
     epsilon_end: float = 0.05
     """Exploration rate after the decay (our choice: keeps trying every skill now and then)."""
-    epsilon_decay_steps: int = 10_000
-    """High-level steps of the linear decay from start to end (our choice: about a tenth of a
-    target-task budget measured in skill calls)."""
+    epsilon_decay_steps: int = 2_000
+    """High-level steps of the linear decay from start to end (our choice: 100 episodes of
+    epsilon-greedy skill selection, short enough for the `mini` scale's 5k-step target stage; the
+    skills keep exploring through SAC's stochastic actions after that)."""
     huber_delta: float = 1.0
     """Huber loss threshold (our choice, as in Mnih et al. 2015: beyond it the TD error's
     gradient is clipped, so rare large task rewards do not swamp the update)."""

@@ -39,7 +39,7 @@ from slidebench.methods.protocol import EnvInfo, Method
 from slidebench.record import recorder_from_config
 
 EVAL_COLUMNS = ("iteration", "average_return", "std_return", "episodes")
-TOP_LEVEL = {"method", "budget", "task", "seed", "device", "threads", "run_dir", "results_dir",
+TOP_LEVEL = {"method", "budget", "task", "seed", "device", "compile", "threads", "run_dir", "results_dir",
              "pretrained", "pretrain_only", "progress", "record", "record_pretrain_every",
              "record_eval_episodes"}
 
@@ -69,6 +69,8 @@ def validate(cfg: Mapping[str, Any]) -> tuple[Budget, Path]:
         raise ValueError(f"device: got {cfg['device']!r}, expected 'cpu' or 'cuda'")
     if cfg["device"] == "cuda" and not torch.cuda.is_available():
         raise ValueError("device: 'cuda' requested but torch.cuda.is_available() is False")
+    if cfg["compile"] not in (None, True, False):
+        raise ValueError(f"compile: got {cfg['compile']!r}, expected true, false or null")
     for key in ("seed", "threads"):
         if isinstance(cfg[key], bool) or not isinstance(cfg[key], int) or cfg[key] < 0:
             raise ValueError(f"{key}: got {cfg[key]!r}, expected a non-negative integer")
@@ -83,6 +85,9 @@ def validate(cfg: Mapping[str, Any]) -> tuple[Budget, Path]:
     if not isinstance(pretrain_only, bool):
         raise ValueError(f"pretrain_only: got {pretrain_only!r}, expected true or false")
     pretrains = getattr(constructor, "pretrains", False)
+    if cfg["pretrained"] is not None and not pretrains:
+        raise ValueError(f"pretrained: method {cfg['method']['name']!r} has no pre-training stage, "
+                         "so there are no skills to load")
     if pretrain_only and not (pretrains and budget.pretrain_iters > 0 and cfg["pretrained"] is None):
         raise ValueError(f"pretrain_only: method {cfg['method']['name']!r} has no pre-training stage "
                          "here (it needs pretrains, budget.pretrain_iters > 0 and no pretrained)")
@@ -91,11 +96,20 @@ def validate(cfg: Mapping[str, Any]) -> tuple[Budget, Path]:
     return budget, run_dir
 
 
+def with_compile(method_cfg: Mapping[str, Any], compile: bool | None) -> dict[str, Any]:
+    """The method config with every learner section's `compile` set to the run's switch."""
+    if compile is None:
+        return dict(method_cfg)
+    return {key: {**value, "compile": compile} if isinstance(value, Mapping) and "compile" in value
+            else value for key, value in method_cfg.items()}
+
+
 def _method_factory(cfg: Mapping[str, Any]):  # type: ignore[no-untyped-def]
     constructor = methods.get(cfg["method"]["name"])
+    method_cfg = with_compile(cfg["method"], cfg["compile"])
 
     def make(info: EnvInfo) -> Method:
-        return constructor(info, cfg["method"], cfg["seed"], cfg["device"])
+        return constructor(info, method_cfg, cfg["seed"], cfg["device"])
 
     return make
 

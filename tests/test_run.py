@@ -74,6 +74,8 @@ def test_pretrained_skills_are_reused(tmp_path: Path, run_config) -> None:
     (["+method.sac.not_a_field=1"], "not_a_field"),
     (["method.sac.lr=fast"], "method.sac.lr"),
     (["pretrained=/nonexistent/skills.pt"], "pretrained"),
+    (["method=sac", "pretrained=README.md"], "no pre-training stage"),
+    (["compile=maybe"], "compile"),
 ])
 def test_bad_values_fail_before_compute(tmp_path: Path, run_config, overrides, message) -> None:
     with pytest.raises(ValueError, match=message):

@@ -1,5 +1,8 @@
 # @package _global_
-# A laptop-sized reproduction (minutes per run on one core).
-budget: {pretrain_iters: 20000, target_iters: 20000, eval_every: 2000, eval_episodes: 10, checkpoint_every: 2000}
+# A laptop-sized reproduction, sized so that sweeps/comparison.yaml (220 jobs) finishes in about
+# two hours on 2 cores: measured here ~8.5 ms per training iteration with compile (SLIDE and flat
+# SAC alike; the physics is about half of it), ~8 s start-up per run.
+budget: {pretrain_iters: 5000, target_iters: 5000, eval_every: 1000, eval_episodes: 10, checkpoint_every: 1000}
 method:
-  stage: {replay_capacity: 100000, warmup: 1000}
+  stage: {replay_capacity: 20000, warmup: 1000}
+compile: true            # 3.5x faster SAC updates here; ~6 s warm compile per run

@@ -4,3 +4,4 @@
 budget: {pretrain_iters: 500000, target_iters: 800000, eval_every: 10000, eval_episodes: 50, checkpoint_every: 10000}
 method:
   stage: {replay_capacity: 1000000, warmup: 1000}
+compile: true            # 3.5x faster SAC updates here; ~6 s warm compile per run

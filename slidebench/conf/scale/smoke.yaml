@@ -3,3 +3,4 @@
 budget: {pretrain_iters: 200, target_iters: 200, eval_every: 100, eval_episodes: 2, checkpoint_every: 100}
 method:
   stage: {replay_capacity: 5000, warmup: 64}
+compile: false            # start-up dominates a smoke run
