@@ -12,9 +12,9 @@ from typing import Any
 
 import numpy as np
 
+from slidebench.buffer import ReplayBuffer
 from slidebench.dqn import DQNConfig, DQNLearner
 from slidebench.methods.protocol import EnvInfo, Transition
-from slidebench.replay import ReplayBuffer
 from slidebench.sac import SACLearner
 
 

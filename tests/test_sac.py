@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 import torch
 
+from slidebench.buffer import ReplayBuffer
 from slidebench.nets import ObsLayout
-from slidebench.replay import ReplayBuffer
 from slidebench.sac import SACConfig, SACLearner, adam_scalars, adam_step, squashed_gaussian
 
 LAYOUT = ObsLayout(gripper_dim=3, n_slots=1, object_dim=2)

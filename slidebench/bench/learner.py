@@ -26,9 +26,9 @@ from typing import Any
 import numpy as np
 import torch
 
+from slidebench.buffer import ReplayBuffer
 from slidebench.dqn import DQNConfig, DQNLearner
 from slidebench.nets import ObjectCentricEncoder, ObsLayout
-from slidebench.replay import ReplayBuffer
 from slidebench.sac import SACConfig, SACLearner
 
 LAYOUT = ObsLayout(gripper_dim=3, n_slots=3, object_dim=8)

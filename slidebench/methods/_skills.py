@@ -25,11 +25,11 @@ from typing import Any, Protocol, TypeVar
 import numpy as np
 import torch
 
+from slidebench.buffer import ReplayBuffer
 from slidebench.config import build
 from slidebench.dqn import DQNConfig
 from slidebench.hierarchy import SkillHierarchy, StageConfig
 from slidebench.methods.protocol import EnvInfo, Episode, ParamsChoice, Phase, Transition
-from slidebench.replay import ReplayBuffer
 from slidebench.sac import SACConfig, SACLearner
 
 T = TypeVar("T")

@@ -1,6 +1,6 @@
 """Re-rendering recorded episodes from their physics states, offscreen, and the replay command.
 
-`python -m slidebench.record.replay PATH.mcap --episode N --out clip.mp4` (or .gif, or .png for
+`python -m slidebench.replay PATH.mcap --episode N --out clip.mp4` (or .gif, or .png for
 a strip of frames). The scene is rebuilt, not replayed from pixels: an environment of the
 episode's family is reset with the recorded task parameters w (which reshapes the objects and
 places the goals and racks exactly as in the recorded episode), then each step's recorded state
@@ -128,7 +128,7 @@ def _filters(items: Sequence[str]) -> dict[str, Any]:
 
 def main(argv: Sequence[str] | None = None) -> Path | None:
     """The command line (see the module docstring); returns the written file."""
-    parser = argparse.ArgumentParser(prog="python -m slidebench.record.replay",
+    parser = argparse.ArgumentParser(prog="python -m slidebench.replay",
                                      description=__doc__.split("\n\n")[0])
     parser.add_argument("path", type=Path, help="a .mcap file, or a run directory")
     parser.add_argument("--episode", type=int, default=0,
