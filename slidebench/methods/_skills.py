@@ -131,7 +131,26 @@ def refuse_skills(name: str, state: Mapping[str, Any]) -> None:
         raise ValueError(f"pretrained: method {name!r} does not pre-train; it has no skills to load")
 
 
-class SkillMethod:
+class SkillActing:
+    """Acting shared by every skill method: in pre-training the episode's skill z drives the skill
+    policy; in the target stage the hierarchy picks a skill at every step."""
+
+    skills: SACLearner
+    hierarchy: SkillHierarchy
+    z: int
+    _phase: Phase
+
+    def act(self, obs: np.ndarray, phase: Phase, explore: bool) -> np.ndarray:
+        self._phase = phase
+        if phase == "target":
+            return self.hierarchy.act(obs, explore)
+        return self.skills.act(obs, self.z, deterministic=not explore)
+
+    def current_skill(self) -> int | None:
+        return self.hierarchy.choice if self._phase == "target" else self.z
+
+
+class SkillMethod(SkillActing):
     """The protocol for skill methods whose target stage is the shared `SkillHierarchy`.
 
     Pre-training (when `pretrains`): each episode draws z ~ p(z) = Uniform(K) and a task
@@ -170,15 +189,6 @@ class SkillMethod:
         if phase == "pretrain":
             self.z = int(rng.integers(self.n_skills))
         return None
-
-    def act(self, obs: np.ndarray, phase: Phase, explore: bool) -> np.ndarray:
-        self._phase = phase
-        if phase == "target":
-            return self.hierarchy.act(obs, explore)
-        return self.skills.act(obs, self.z, deterministic=not explore)
-
-    def current_skill(self) -> int | None:
-        return self.hierarchy.choice if self._phase == "target" else self.z
 
     def observe(self, transition: Transition, phase: Phase) -> dict[str, float]:
         if phase == "target":

@@ -24,7 +24,7 @@ from slidebench.dqn import DQNConfig
 from slidebench.generator import GeneratorConfig, GeneratorLearner
 from slidebench.hierarchy import SkillHierarchy, StageConfig
 from slidebench.methods import register
-from slidebench.methods._skills import SACTrainer, build_sections, check_n_skills
+from slidebench.methods._skills import SACTrainer, SkillActing, build_sections, check_n_skills
 from slidebench.methods.protocol import EnvInfo, Episode, ParamsChoice, Phase, Transition
 from slidebench.sac import SACConfig, SACLearner
 from slidebench.trajectories import TrajectoryBuffer, discounted_return
@@ -45,7 +45,7 @@ class SlideConfig:
 
 
 @register("slide")
-class Slide:
+class Slide(SkillActing):
     """SLIDE as a method adapter (see the module docstring)."""
 
     pretrains = True
@@ -80,15 +80,6 @@ class Slide:
         if self.cfg.generator == "uniform":
             return None
         return self.generator.generator.as_params_callable(self.z)
-
-    def act(self, obs: np.ndarray, phase: Phase, explore: bool) -> np.ndarray:
-        self._phase = phase
-        if phase == "target":
-            return self.hierarchy.act(obs, explore)
-        return self.skills.act(obs, self.z, deterministic=not explore)
-
-    def current_skill(self) -> int | None:
-        return self.hierarchy.choice if self._phase == "target" else self.z
 
     def observe(self, transition: Transition, phase: Phase) -> dict[str, float]:
         if phase == "target":
