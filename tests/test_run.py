@@ -5,18 +5,16 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pandas as pd
 import pytest
+from example_method import ExampleRandom
 from hydra.errors import ConfigCompositionException
 
 from slidebench import methods
 from slidebench.loop import Budget, Loop
-from slidebench.methods.protocol import EnvInfo, Episode, Phase, Transition
 from slidebench.run import run
 
 TINY = ["budget.pretrain_iters=60", "budget.target_iters=60", "budget.eval_every=20",
@@ -101,42 +99,6 @@ def test_cli_writes_nothing_outside_the_run_dir(tmp_path: Path) -> None:
     bad = subprocess.run([sys.executable, "-m", "slidebench.run", "task=Nope",
                           f"run_dir={tmp_path / 'bad'}"], cwd=work, capture_output=True, text=True)
     assert bad.returncode != 0 and "task" in bad.stderr
-
-
-class ExampleRandom:
-    """The README's example adapter: uniform random actions, no pre-training, no learning."""
-
-    pretrains = False
-
-    def __init__(self, info: EnvInfo, cfg: Mapping[str, Any], seed: int, device: str = "cpu"):
-        self.info, self.rng = info, np.random.default_rng(seed)
-
-    def begin_episode(self, phase: Phase, rng: np.random.Generator) -> None:
-        return None
-
-    def act(self, obs: np.ndarray, phase: Phase, explore: bool) -> np.ndarray:
-        return self.rng.uniform(self.info.action_low, self.info.action_high)
-
-    def current_skill(self) -> int | None:
-        return None
-
-    def observe(self, transition: Transition, phase: Phase) -> dict[str, float]:
-        return {}
-
-    def end_episode(self, episode: Episode, phase: Phase) -> dict[str, float]:
-        return {"steps": float(len(episode.actions))}
-
-    def state_dict(self) -> dict[str, Any]:
-        return {"rng": self.rng.bit_generator.state}
-
-    def load_state_dict(self, state: Mapping[str, Any]) -> None:
-        self.rng.bit_generator.state = state["rng"]
-
-    def skills_state_dict(self) -> dict[str, Any]:
-        return {}
-
-    def load_skills(self, state: Mapping[str, Any]) -> None:
-        pass
 
 
 def test_example_adapter_registers_and_runs() -> None:

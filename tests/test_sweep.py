@@ -23,10 +23,11 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from example_method import ExampleRandom
 from hydra.core.config_store import ConfigStore
 
 from slidebench import methods, results
-from slidebench.methods.protocol import EnvInfo, Episode, Phase, Transition
+from slidebench.methods.protocol import EnvInfo, Episode, Phase
 from slidebench.sweep import launch, load_sweep
 from slidebench.sweep.__main__ import main, prepare
 from slidebench.sweep.spec import SweepError, sweeps_dir
@@ -38,46 +39,23 @@ TINY = ["budget.pretrain_iters=20", "budget.target_iters=20", "budget.eval_every
         "budget.eval_episodes=1", "budget.checkpoint_every=20"]
 
 
-class ExampleFlat:
-    """No pre-training: uniform random actions (like tests/test_run.py's ExampleRandom)."""
-
-    pretrains = False
+class ExampleFlat(ExampleRandom):
+    """No pre-training: uniform random actions (the README's example), scaled, optionally failing."""
 
     def __init__(self, info: EnvInfo, cfg: Mapping[str, Any], seed: int, device: str = "cpu"):
         if cfg.get("scale_actions", 1.0) <= 0:
             raise ValueError(f"method.scale_actions: got {cfg['scale_actions']}, expected > 0")
-        self.info, self.rng = info, np.random.default_rng(seed)
+        super().__init__(info, cfg, seed, device)
         self.scale = float(cfg.get("scale_actions", 1.0))
         self.fail = bool(cfg.get("fail", False))
-
-    def begin_episode(self, phase: Phase, rng: np.random.Generator) -> None:
-        return None
 
     def act(self, obs: np.ndarray, phase: Phase, explore: bool) -> np.ndarray:
         if self.fail and phase == "target" and explore:
             raise RuntimeError("example failure on purpose")
-        return self.scale * self.rng.uniform(self.info.action_low, self.info.action_high)
-
-    def current_skill(self) -> int | None:
-        return None
-
-    def observe(self, transition: Transition, phase: Phase) -> dict[str, float]:
-        return {}
+        return self.scale * super().act(obs, phase, explore)
 
     def end_episode(self, episode: Episode, phase: Phase) -> dict[str, float]:
         return {}
-
-    def state_dict(self) -> dict[str, Any]:
-        return {"rng": self.rng.bit_generator.state}
-
-    def load_state_dict(self, state: Mapping[str, Any]) -> None:
-        self.rng.bit_generator.state = state["rng"]
-
-    def skills_state_dict(self) -> dict[str, Any]:
-        return {}
-
-    def load_skills(self, state: Mapping[str, Any]) -> None:
-        pass
 
 
 class ExampleSkills(ExampleFlat):
