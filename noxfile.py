@@ -40,6 +40,16 @@ def smoke(session: nox.Session) -> None:
 
 
 @nox.session
+def run(session: nox.Session) -> None:
+    """One run: SLIDE pre-training on PushEnv, then the target stage on PushEnv-A (scale=smoke by
+    default; any `python -m slidebench.run` overrides after `--`)."""
+    install(session)
+    args = session.posargs or ["method=slide", "task=PushEnv-A", "seed=0", "scale=smoke",
+                               "run_dir=results/runs/quickstart"]
+    session.run("python", "-m", "slidebench.run", *args, env=ENV)
+
+
+@nox.session
 def demo(session: nox.Session) -> None:
     """Roll out the scripted oracle on every target task and print returns."""
     install(session)
