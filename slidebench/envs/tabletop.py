@@ -39,15 +39,19 @@ ParamsSource = Mapping[str, Any] | Callable[[np.random.Generator], Mapping[str, 
 class Motion:
     """Physics timing of one control step and the end-effector speed limit.
 
-    Our choice: 5 ms steps (stable for these light objects with the implicit-fast integrator),
-    60 substeps = 0.3 s per control step, at most 0.15 m of end-effector travel per step on a
-    cosine velocity profile (peak 0.79 m/s) so that a pushed object stops within a few cm.
-    The target is re-set every `chunk` substeps (12 chunks per control step).
+    Our choice: 10 ms steps with the implicit-fast integrator, 30 substeps = 0.3 s per control
+    step, at most 0.15 m of end-effector travel per step on a cosine velocity profile (peak
+    0.79 m/s) so that a pushed object stops within a few cm. The target is re-set every `chunk`
+    substeps (10 chunks per control step). Why 10 ms: the physics is 85-95% of an environment
+    step, and against 5 ms steps (60 substeps) it ran 2x faster with oracle returns unchanged on
+    TidyEnv and within 1-2 standard errors on PushEnv (40 episodes per target, measured in the
+    second session; tasks/README.md). `Motion(timestep=0.005, substeps=60, chunk=5)` is the
+    finer setting.
     """
 
-    timestep: float = 0.005
-    substeps: int = 60
-    chunk: int = 5
+    timestep: float = 0.01
+    substeps: int = 30
+    chunk: int = 3
     max_travel: float = 0.15
 
 

@@ -1,7 +1,6 @@
 # @package _global_
 # A laptop-sized reproduction, sized so that sweeps/comparison.yaml (220 jobs) finishes in about
-# two hours on 2 cores: measured here ~8.5 ms per training iteration with compile (SLIDE and flat
-# SAC alike; the physics is about half of it), ~8 s start-up per run.
+# two hours on 2 cores (README, "Methods and their cost", has the measured wall-clock time).
 budget: {pretrain_iters: 5000, target_iters: 5000, eval_every: 1000, eval_episodes: 10, checkpoint_every: 1000}
 method:
   stage: {replay_capacity: 20000, warmup: 1000}
