@@ -20,7 +20,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from slidebench.nets import ObjectCentricEncoder, ObsLayout, mlp
+from slidebench.nets import NetworkConfig, ObjectCentricEncoder, ObsLayout, mlp
 from slidebench.trajectories import Trajectories
 
 
@@ -73,16 +73,10 @@ def skill_log_prob(logits: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
     return logits.log_softmax(-1).gather(-1, z.unsqueeze(-1)).squeeze(-1)
 
 
-@dataclass
-class DiscriminatorConfig:
+@dataclass(frozen=True)
+class DiscriminatorConfig(NetworkConfig):
     """Hyper-parameters of the task discriminator's learner."""
 
-    hidden: int = 64
-    """Width of every layer (paper, "Implementation Details": 64-unit FC layers)."""
-    lr: float = 3e-4
-    """Adam learning rate (paper, "Implementation Details")."""
-    betas: tuple[float, float] = (0.9, 0.999)
-    """Adam betas (paper, "Implementation Details")."""
     batch_size: int = 128
     """Trajectories per update, for the caller's minibatches (paper: batch size 128)."""
     device: str = "cpu"
@@ -101,7 +95,7 @@ class DiscriminatorLearner:
             self.net = TaskDiscriminator(layout, act_dim, n_skills, self.cfg.hidden)
         self.net.to(self.device)
         self.optimizer = torch.optim.Adam(self.net.parameters(), lr=self.cfg.lr,
-                                          betas=self.cfg.betas, fused=True)
+                                          betas=self.cfg.betas, eps=self.cfg.eps, fused=True)
 
     def _inputs(self, traj: Mapping[str, torch.Tensor], z: torch.Tensor
                 ) -> tuple[Trajectories, torch.Tensor]:

@@ -21,7 +21,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from slidebench.nets import ObjectCentricEncoder, ObsLayout, mlp
+from slidebench.nets import NetworkConfig, ObjectCentricEncoder, ObsLayout, mlp
 from slidebench.sac import (
     CompiledOrEager,
     Params,
@@ -35,17 +35,9 @@ Tensor = torch.Tensor
 
 
 @dataclass(frozen=True)
-class DQNConfig:
+class DQNConfig(NetworkConfig):
     """Hyperparameters of the high-level Double DQN (sources in each field's docstring)."""
 
-    hidden: int = 64
-    """Width of every hidden layer, encoder included (paper, "Implementation Details")."""
-    lr: float = 3e-4
-    """Adam learning rate (paper, "Implementation Details")."""
-    betas: tuple[float, float] = (0.9, 0.999)
-    """Adam moment decays (paper; PyTorch's default)."""
-    eps: float = 1e-8
-    """Adam denominator constant (PyTorch's default)."""
     batch_size: int = 128
     """Transitions per gradient update (paper, "Implementation Details")."""
     gamma: float = 0.99

@@ -41,7 +41,7 @@ from torch import nn
 from torch.distributions import Categorical, Distribution, constraints
 
 from slidebench.envs.spec import Params, TaskSpace
-from slidebench.nets import mlp
+from slidebench.nets import NetworkConfig, mlp
 
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 _LOG_SQRT_2PI_E = 0.5 * math.log(2.0 * math.pi * math.e)
@@ -327,16 +327,11 @@ def alpha_loss(log_alpha: torch.Tensor, entropy: torch.Tensor,
 # --------------------------------------------------------------------------- learner
 
 
-@dataclass
-class GeneratorConfig:
-    """Hyper-parameters of the task generator's learner."""
+@dataclass(frozen=True)
+class GeneratorConfig(NetworkConfig):
+    """Hyper-parameters of the task generator's learner (`lr` is theta_g's; `betas` and `eps`
+    serve theta_g and alpha)."""
 
-    hidden: int = 64
-    """Width of the generator's two hidden layers (paper, "Implementation Details": 64-unit FC)."""
-    lr: float = 3e-4
-    """Adam learning rate for theta_g (paper, "Implementation Details")."""
-    betas: tuple[float, float] = (0.9, 0.999)
-    """Adam betas for theta_g and alpha (paper, "Implementation Details")."""
     batch_size: int = 128
     """Episodes per generator update, for the caller's minibatches (paper: batch size 128)."""
     target_entropy: float = 3.0
@@ -379,9 +374,9 @@ class GeneratorLearner:
         self.log_alpha = torch.tensor(math.log(self.cfg.initial_alpha), device=self.device,
                                       requires_grad=True)
         self.optimizer = torch.optim.Adam(self.generator.parameters(), lr=self.cfg.lr,
-                                          betas=self.cfg.betas, fused=True)
+                                          betas=self.cfg.betas, eps=self.cfg.eps, fused=True)
         self.alpha_optimizer = torch.optim.Adam([self.log_alpha], lr=self.cfg.alpha_lr,
-                                                betas=self.cfg.betas, fused=True)
+                                                betas=self.cfg.betas, eps=self.cfg.eps, fused=True)
         self.baseline = torch.zeros(n_skills, device=self.device)
         self.baseline_count = torch.zeros(n_skills, dtype=torch.long, device=self.device)
 

@@ -20,6 +20,21 @@ OBS_KEYS = ("gripper", "objects", "object_mask")
 
 
 @dataclass(frozen=True)
+class NetworkConfig:
+    """Width and Adam settings every learner's config starts from (they extend it)."""
+
+    hidden: int = 64
+    """Width of every hidden layer, encoders included (paper, "Implementation Details": 64-unit
+    fully connected layers, for every method's components alike)."""
+    lr: float = 3e-4
+    """Adam learning rate (paper, "Implementation Details")."""
+    betas: tuple[float, float] = (0.9, 0.999)
+    """Adam moment decays (paper; PyTorch's default)."""
+    eps: float = 1e-8
+    """Adam denominator constant (PyTorch's default)."""
+
+
+@dataclass(frozen=True)
 class ObsLayout:
     """Shapes of one observation: gripper features, object slots x features, presence mask."""
 

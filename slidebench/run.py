@@ -19,7 +19,7 @@ import dataclasses
 import json
 import os
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -104,7 +104,8 @@ def with_compile(method_cfg: Mapping[str, Any], compile: bool | None) -> dict[st
             else value for key, value in method_cfg.items()}
 
 
-def _method_factory(cfg: Mapping[str, Any]):  # type: ignore[no-untyped-def]
+def method_factory(cfg: Mapping[str, Any]) -> Callable[[EnvInfo], Method]:
+    """The `EnvInfo -> Method` constructor the loop calls, for a resolved run config."""
     constructor = methods.get(cfg["method"]["name"])
     method_cfg = with_compile(cfg["method"], cfg["compile"])
 
@@ -192,7 +193,7 @@ def run(cfg: Mapping[str, Any]) -> Path:
         torch.save(state, tmp)
         os.replace(tmp, rundir.checkpoint)
 
-    loop = Loop(_method_factory(cfg), cfg["task"], cfg["seed"], budget, on_eval, on_metrics,
+    loop = Loop(method_factory(cfg), cfg["task"], cfg["seed"], budget, on_eval, on_metrics,
                 on_checkpoint, observers=[recorder] if recorder is not None else [])
     if rundir.checkpoint.is_file():
         state = torch.load(rundir.checkpoint, weights_only=False)

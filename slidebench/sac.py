@@ -36,7 +36,7 @@ import torch.nn.functional as F
 from torch import nn
 from torch.func import functional_call
 
-from slidebench.nets import ObjectCentricEncoder, ObsLayout, mlp
+from slidebench.nets import NetworkConfig, ObjectCentricEncoder, ObsLayout, mlp
 
 Tensor = torch.Tensor
 Params = Mapping[str, Mapping[str, Tensor]]
@@ -46,17 +46,10 @@ _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 
 
 @dataclass(frozen=True)
-class SACConfig:
-    """Hyperparameters of the SAC learner (sources in each field's docstring)."""
+class SACConfig(NetworkConfig):
+    """Hyperparameters of the SAC learner (sources in each field's docstring); `lr` serves actor,
+    critics and temperature (the paper's value is also the SAC paper's)."""
 
-    hidden: int = 64
-    """Width of every hidden layer, encoders included (paper, "Implementation Details")."""
-    lr: float = 3e-4
-    """Adam learning rate of actor, critics and temperature (paper; also the SAC paper's value)."""
-    betas: tuple[float, float] = (0.9, 0.999)
-    """Adam moment decays (paper; PyTorch's default)."""
-    eps: float = 1e-8
-    """Adam denominator constant (PyTorch's default)."""
     batch_size: int = 128
     """Transitions per gradient update (paper, "Implementation Details")."""
     gamma: float = 0.99

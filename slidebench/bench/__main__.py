@@ -1,4 +1,4 @@
-"""`python -m slidebench.bench {env,learner,record} [options] [--json PATH]`: the benchmark entry point.
+"""`python -m slidebench.bench {env,learner,record,iteration} [options] [--json PATH]`: benchmarks.
 
 Each benchmark is a module of this package with `run(args) -> dict` (it prints its own table and
 returns its numbers) and optionally `add_arguments(parser)` for its options. Only the chosen
@@ -16,7 +16,8 @@ from types import ModuleType
 
 BENCHMARKS = {"env": "environment step, reset and render against raw MuJoCo",
               "learner": "learner update throughput against reference implementations",
-              "record": "MCAP recording cost per recorded step and per training iteration"}
+              "record": "MCAP recording cost per recorded step and per training iteration",
+              "iteration": "a full SLIDE pre-training iteration (env step and every update)"}
 
 
 def _load(command: str) -> ModuleType:
@@ -35,7 +36,7 @@ def main(argv: list[str] | None = None) -> dict:
     """Parse the command line, run one benchmark, write `--json` if given; returns its dict."""
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = argparse.ArgumentParser(prog="python -m slidebench.bench", description=__doc__)
-    sub = parser.add_subparsers(dest="command", required=True, metavar="{env,learner,record}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="{" + ",".join(BENCHMARKS) + "}")
     subparsers = {name: sub.add_parser(name, help=help_) for name, help_ in BENCHMARKS.items()}
     command = next((a for a in argv if not a.startswith("-")), "")
     module = _load(command) if command in BENCHMARKS else None

@@ -39,7 +39,7 @@ from slidebench.hierarchy import StageConfig
 from slidebench.methods import register
 from slidebench.methods._skills import Batch, SkillMethod, build_sections, check_n_skills
 from slidebench.methods.protocol import EnvInfo
-from slidebench.nets import ObjectCentricEncoder, ObsLayout, mlp
+from slidebench.nets import NetworkConfig, ObjectCentricEncoder, ObsLayout, mlp
 from slidebench.sac import SACConfig
 
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
@@ -55,17 +55,13 @@ class DadsConfig:
     learnt continuous skills)."""
 
 
-@dataclass
-class SkillDynamicsConfig:
-    """Hyperparameters of the skill-dynamics model q(s'|s,z); it trains on the SAC minibatch."""
+@dataclass(frozen=True)
+class SkillDynamicsConfig(NetworkConfig):
+    """Hyperparameters of the skill-dynamics model q(s'|s,z); it trains on the SAC minibatch.
+    Width and Adam settings are the SLIDE paper's (DADS used 512-unit layers, but the paper
+    compares methods with the same component architectures; its lr is also DADS's
+    `skill_dynamics_lr`)."""
 
-    hidden: int = 64
-    """Width of every layer, encoder included (SLIDE paper, "Implementation Details"; DADS used
-    512-unit layers, but the paper compares methods with the same component architectures)."""
-    lr: float = 3e-4
-    """Adam learning rate (SLIDE paper; also DADS's `skill_dynamics_lr`)."""
-    betas: tuple[float, float] = (0.9, 0.999)
-    """Adam betas (SLIDE paper, "Implementation Details")."""
     norm_momentum: float = 0.99
     """Decay of the running mean and variance that standardise s' - s (the moving-average
     momentum of TensorFlow's batch normalisation, which DADS's `normalize_data` uses)."""
@@ -187,7 +183,7 @@ class DadsReward:
             torch.manual_seed(seed)
             self.net = SkillDynamics(layout, n_skills, cfg.hidden)
         self.net.to(self.device)
-        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, betas=cfg.betas,
+        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, betas=cfg.betas, eps=cfg.eps,
                                           fused=True)
         dim = layout.gripper_dim + layout.n_slots * layout.object_dim
         self.moments = RunningMoments(dim, cfg.norm_momentum, self.device)

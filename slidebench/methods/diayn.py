@@ -31,7 +31,7 @@ from slidebench.hierarchy import StageConfig
 from slidebench.methods import register
 from slidebench.methods._skills import Batch, SkillMethod, build_sections, check_n_skills
 from slidebench.methods.protocol import EnvInfo
-from slidebench.nets import ObjectCentricEncoder, ObsLayout, mlp
+from slidebench.nets import NetworkConfig, ObjectCentricEncoder, ObsLayout, mlp
 from slidebench.sac import SACConfig
 
 
@@ -45,17 +45,12 @@ class DiaynConfig:
     tasks)."""
 
 
-@dataclass
-class StateDiscriminatorConfig:
-    """Hyperparameters of DIAYN's discriminator q(z|s); it trains on the SAC minibatch."""
+@dataclass(frozen=True)
+class StateDiscriminatorConfig(NetworkConfig):
+    """Hyperparameters of DIAYN's discriminator q(z|s); it trains on the SAC minibatch. Width and
+    Adam settings are the SLIDE paper's (DIAYN used 300-unit layers, but the paper compares
+    methods with the same component architectures; its learning rate is also DIAYN's)."""
 
-    hidden: int = 64
-    """Width of every layer, encoder included (SLIDE paper, "Implementation Details"; DIAYN used
-    300-unit layers, but the paper compares methods with the same component architectures)."""
-    lr: float = 3e-4
-    """Adam learning rate (SLIDE paper, "Implementation Details"; also DIAYN's value)."""
-    betas: tuple[float, float] = (0.9, 0.999)
-    """Adam betas (SLIDE paper, "Implementation Details")."""
     device: str = "cpu"
     """Torch device of the network and its inputs."""
 
@@ -94,7 +89,7 @@ class DiaynReward:
             torch.manual_seed(seed)
             self.net = StateDiscriminator(layout, n_skills, cfg.hidden)
         self.net.to(self.device)
-        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, betas=cfg.betas,
+        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, betas=cfg.betas, eps=cfg.eps,
                                           fused=True)
 
     def logits(self, next_obs: torch.Tensor) -> torch.Tensor:

@@ -1,0 +1,98 @@
+"""`python -m slidebench.bench iteration`: throughput of a full SLIDE pre-training iteration.
+
+One iteration is one environment step of pre-training with everything SLIDE does around it: the
+skill policy acts, SAC takes its update on a fresh batch, and the per-episode discriminator and
+generator updates are amortised over the episode's steps. It runs the real loop (`Loop`) on the
+config `python -m slidebench.run` builds, past the replay warm-up, so it measures what a run costs.
+Side by side in the same process it also steps the same pre-training environment with uniform
+random actions, so the table says how much of an iteration the physics alone takes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from typing import Any
+
+import numpy as np
+import torch
+from hydra import compose, initialize_config_module
+from omegaconf import OmegaConf
+
+from slidebench.envs.registry import family_of, make_env
+from slidebench.loop import Budget, Loop
+from slidebench.run import method_factory, validate
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of `python -m slidebench.bench iteration`."""
+    parser.add_argument("--method", default="slide", help="method config name (default slide)")
+    parser.add_argument("--task", default="PushEnv-A", help="target task; pre-training runs on its family")
+    parser.add_argument("--iterations", type=int, default=2000, help="timed iterations (default 2000)")
+    parser.add_argument("--eager", action="store_true", help="no torch.compile (default: compiled)")
+    parser.add_argument("overrides", nargs="*", default=[],
+                        help="run-config overrides, e.g. method.n_skills=16")
+
+
+def _config(args: argparse.Namespace) -> dict[str, Any]:
+    """The run config of the measured run: warm-up plus timed iterations of pre-training only."""
+    with initialize_config_module("slidebench.conf", version_base=None):
+        cfg = compose("run", overrides=[f"method={args.method}", f"task={args.task}", "scale=mini",
+                                        "progress=false", "record=false",
+                                        f"compile={str(not args.eager).lower()}", *args.overrides])
+    resolved: dict[str, Any] = OmegaConf.to_container(cfg, resolve=True)  # type: ignore[assignment]
+    validate(resolved)
+    return resolved
+
+
+def _env_steps_per_s(task: str, seconds: float = 5.0) -> float:
+    """Control steps/s of the family's environment under uniform random actions (fresh tasks)."""
+    env = make_env(family_of(task), seed=0)
+    spec = env.action_spec()
+    rng = np.random.default_rng(0)
+    timestep, steps, start = env.reset(), 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        timestep = env.reset() if timestep.last() else env.step(
+            rng.uniform(spec.minimum, spec.maximum))
+        steps += 1
+    return steps / (time.perf_counter() - start)
+
+
+def run(args: argparse.Namespace) -> dict[str, Any]:
+    """Time `--iterations` pre-training iterations after the warm-up; print and return the table."""
+    cfg = _config(args)
+    torch.set_num_threads(cfg["threads"])
+    torch.manual_seed(cfg["seed"])
+    warmup = int(cfg["method"]["stage"]["warmup"]) + 200   # past the replay warm-up and compile
+    budget = Budget(pretrain_iters=warmup + args.iterations, target_iters=0, eval_every=1,
+                    eval_episodes=0, checkpoint_every=10**12)
+    loop = Loop(method_factory(cfg), cfg["task"], cfg["seed"], budget,
+                on_eval=lambda *_: None, on_metrics=lambda *_: None, on_checkpoint=lambda: None)
+    if not loop.method.pretrains:
+        raise SystemExit(f"--method {args.method} has no pre-training stage to time")
+    marks: dict[str, float] = {}
+    done = 0
+
+    def progress(steps: int, _metrics: dict[str, float]) -> None:
+        nonlocal done
+        done += steps
+        if "start" not in marks and done >= warmup:
+            marks["start"], marks["start_iter"] = time.perf_counter(), done
+        if done >= budget.pretrain_iters and "end" not in marks:
+            marks["end"], marks["end_iter"] = time.perf_counter(), done
+
+    loop.run(progress=progress)
+    iters_per_s = (marks["end_iter"] - marks["start_iter"]) / (marks["end"] - marks["start"])
+    env_per_s = _env_steps_per_s(cfg["task"])
+    results = {"method": args.method, "task": cfg["task"], "compiled": not args.eager,
+               "iterations": int(marks["end_iter"] - marks["start_iter"]),
+               "iterations_per_s": iters_per_s, "ms_per_iteration": 1e3 / iters_per_s,
+               "env_steps_per_s": env_per_s, "env_ms_per_step": 1e3 / env_per_s,
+               "env_share": iters_per_s / env_per_s}
+    print(f"{args.method} pre-training on {family_of(cfg['task'])} "
+          f"({'compiled' if results['compiled'] else 'eager'}, 1 thread), "
+          f"{results['iterations']} timed iterations after {warmup} warm-up:")
+    print(f"  full iteration        {iters_per_s:7.1f} it/s   {1e3 / iters_per_s:6.2f} ms")
+    print(f"  env step alone        {env_per_s:7.1f} steps/s {1e3 / env_per_s:6.2f} ms "
+          f"(random actions; {100 * results['env_share']:.0f}% of an iteration)")
+    return results
