@@ -79,8 +79,6 @@ class DiscriminatorConfig(NetworkConfig):
 
     batch_size: int = 128
     """Trajectories per update, for the caller's minibatches (paper: batch size 128)."""
-    device: str = "cpu"
-    """Torch device of the network and its inputs."""
 
 
 class DiscriminatorLearner:

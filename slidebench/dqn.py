@@ -60,8 +60,6 @@ class DQNConfig(NetworkConfig):
     gradient is clipped, so rare large task rewards do not swamp the update)."""
     compile: bool = False
     """Compile the whole update with torch.compile (fullgraph); falls back to eager on failure."""
-    device: str = "cpu"
-    """Torch device of parameters and batches."""
 
 
 def linear_epsilon(step: int, start: float, end: float, decay_steps: int) -> float:

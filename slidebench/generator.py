@@ -357,8 +357,6 @@ class GeneratorConfig(NetworkConfig):
     before that); our choice: memory of ~20 updates, as the score drifts with q and the policy."""
     importance_clip: float = 2.0
     """Truncation of the importance weight g(w|z) / g_old(w|z) of replayed episodes; our choice."""
-    device: str = "cpu"
-    """Torch device of the generator and alpha."""
 
 
 class GeneratorLearner:

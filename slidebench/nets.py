@@ -32,6 +32,9 @@ class NetworkConfig:
     """Adam moment decays (paper; PyTorch's default)."""
     eps: float = 1e-8
     """Adam denominator constant (PyTorch's default)."""
+    device: str = "cpu"
+    """Torch device of the parameters, batches and samplers (cpu | cuda; a method's sections
+    take the run's `device`)."""
 
 
 @dataclass(frozen=True)

@@ -67,8 +67,6 @@ class SACConfig(NetworkConfig):
     """Compile the whole update with torch.compile (fullgraph, C++ wrapper): 20-80 s the first
     time on 2 cores, 3-7 s from a warm inductor cache, then ~4x the eager update rate. Falls
     back to eager, with a warning, if compiling fails."""
-    device: str = "cpu"
-    """Torch device of parameters, batches and samplers."""
 
 
 # ---------------------------------------------------------------------------------------------

@@ -9,6 +9,8 @@ that would otherwise be retyped in every adapter:
   after `warmup` steps, `updates_per_step` updates on fresh uniform batches), with an optional
   `IntrinsicReward` that relabels each batch's rewards (DIAYN, DADS). SLIDE's and Uniform's
   pre-training, DIAYN's and DADS's pre-training and the flat SAC baseline all run through it.
+- `NetworkReward`: the body of an `IntrinsicReward` with one seeded network and its Adam optimiser,
+  checkpointed with them (DIAYN's q(z|s), DADS's q(s'|s,z)).
 - `SkillMethod`: the protocol for methods whose target stage is the shared hierarchy (DQN over K
   skills, skills finetuned): HRL (no pre-training), DIAYN and DADS (pre-training on an intrinsic
   reward in tasks sampled uniformly from the family's space).
@@ -18,18 +20,21 @@ Modules whose name starts with "_" are not registered as methods (see `methods._
 
 from __future__ import annotations
 
+import copy
 import dataclasses
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any, Protocol, TypeVar
 
 import numpy as np
 import torch
+from torch import nn
 
 from slidebench.buffer import ReplayBuffer
 from slidebench.config import build
 from slidebench.dqn import DQNConfig
 from slidebench.hierarchy import SkillHierarchy, StageConfig
 from slidebench.methods.protocol import EnvInfo, Episode, ParamsChoice, Phase, Transition
+from slidebench.nets import NetworkConfig
 from slidebench.sac import SACConfig, SACLearner
 
 T = TypeVar("T")
@@ -79,6 +84,44 @@ class IntrinsicReward(Protocol):
     def state_dict(self) -> dict[str, Any]: ...
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None: ...
+
+
+class NetworkReward:
+    """What an `IntrinsicReward` with one learned network shares: the network built under its own
+    seed (so a method's other streams stay untouched), its Adam optimiser, one gradient step,
+    and checkpoints of both plus the subclass's `extra_state`."""
+
+    def __init__(self, make_net: Callable[[], nn.Module], cfg: NetworkConfig, seed: int) -> None:
+        self.device = torch.device(cfg.device)
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            self.net = make_net()
+        self.net.to(self.device)
+        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, betas=cfg.betas,
+                                          eps=cfg.eps, fused=True)
+
+    def minimise(self, loss: torch.Tensor) -> None:
+        """One optimiser step on `loss` (built with gradients enabled)."""
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        self.optimizer.step()
+
+    def extra_state(self) -> dict[str, Any]:
+        """State beyond the network and optimiser that a checkpoint must hold."""
+        return {}
+
+    def load_extra_state(self, state: Mapping[str, Any]) -> None:
+        """Restore what `extra_state` saved."""
+
+    def state_dict(self) -> dict[str, Any]:
+        """A snapshot (deep copy) of the weights, the optimiser state and the extra state."""
+        return copy.deepcopy({"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(),
+                              **self.extra_state()})
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        self.net.load_state_dict(state["net"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.load_extra_state(state)
 
 
 class SACTrainer:

@@ -25,7 +25,6 @@ order in SLIDE). The target stage is the shared hierarchy.
 
 from __future__ import annotations
 
-import copy
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -37,7 +36,7 @@ from torch import nn
 from slidebench.dqn import DQNConfig
 from slidebench.hierarchy import StageConfig
 from slidebench.methods import register
-from slidebench.methods._skills import Batch, SkillMethod, build_sections, check_n_skills
+from slidebench.methods._skills import Batch, NetworkReward, SkillMethod, build_sections, check_n_skills
 from slidebench.methods.protocol import EnvInfo
 from slidebench.nets import NetworkConfig, ObjectCentricEncoder, ObsLayout, mlp
 from slidebench.sac import SACConfig
@@ -68,8 +67,6 @@ class SkillDynamicsConfig(NetworkConfig):
     var_floor: float = 1e-6
     """Added to the running variance before standardising (our choice: std >= 1 mm per step for
     positions, so features that never move are not blown up into noise)."""
-    device: str = "cpu"
-    """Torch device of the network and its inputs."""
 
 
 def delta_weights(layout: ObsLayout, obs: torch.Tensor) -> torch.Tensor:
@@ -172,19 +169,15 @@ class RunningMoments:
         self.seen = state["seen"].clone()
 
 
-class DadsReward:
+class DadsReward(NetworkReward):
     """q(s'|s,z), its Adam optimiser and the target moments as an `IntrinsicReward`."""
+
+    net: SkillDynamics
 
     def __init__(self, layout: ObsLayout, n_skills: int, cfg: SkillDynamicsConfig,
                  seed: int) -> None:
         self.layout, self.cfg = layout, cfg
-        self.device = torch.device(cfg.device)
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(seed)
-            self.net = SkillDynamics(layout, n_skills, cfg.hidden)
-        self.net.to(self.device)
-        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, betas=cfg.betas, eps=cfg.eps,
-                                          fused=True)
+        super().__init__(lambda: SkillDynamics(layout, n_skills, cfg.hidden), cfg, seed)
         dim = layout.gripper_dim + layout.n_slots * layout.object_dim
         self.moments = RunningMoments(dim, cfg.norm_momentum, self.device)
 
@@ -218,20 +211,14 @@ class DadsReward:
                 [features, nn.functional.one_hot(z, self.net.n_skills).to(features.dtype)], -1)),
                 weight)
             loss = -own.mean()
-            self.optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-        self.optimizer.step()
+            self.minimise(loss)
         reward = dads_reward(log_q, z)
         return reward, {"dads/loss": loss.item(), "dads/reward": reward.mean().item()}
 
-    def state_dict(self) -> dict[str, Any]:
-        """A snapshot (deep copy) of the weights, the optimiser state and the target moments."""
-        return copy.deepcopy({"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(),
-                              "moments": self.moments.state_dict()})
+    def extra_state(self) -> dict[str, Any]:
+        return {"moments": self.moments.state_dict()}
 
-    def load_state_dict(self, state: Mapping[str, Any]) -> None:
-        self.net.load_state_dict(state["net"])
-        self.optimizer.load_state_dict(state["optimizer"])
+    def load_extra_state(self, state: Mapping[str, Any]) -> None:
         self.moments.load_state_dict(state["moments"])
 
 

@@ -16,7 +16,6 @@ the same architecture for corresponding components). The target stage is the sha
 
 from __future__ import annotations
 
-import copy
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -29,7 +28,7 @@ from torch import nn
 from slidebench.dqn import DQNConfig
 from slidebench.hierarchy import StageConfig
 from slidebench.methods import register
-from slidebench.methods._skills import Batch, SkillMethod, build_sections, check_n_skills
+from slidebench.methods._skills import Batch, NetworkReward, SkillMethod, build_sections, check_n_skills
 from slidebench.methods.protocol import EnvInfo
 from slidebench.nets import NetworkConfig, ObjectCentricEncoder, ObsLayout, mlp
 from slidebench.sac import SACConfig
@@ -50,9 +49,6 @@ class StateDiscriminatorConfig(NetworkConfig):
     """Hyperparameters of DIAYN's discriminator q(z|s); it trains on the SAC minibatch. Width and
     Adam settings are the SLIDE paper's (DIAYN used 300-unit layers, but the paper compares
     methods with the same component architectures; its learning rate is also DIAYN's)."""
-
-    device: str = "cpu"
-    """Torch device of the network and its inputs."""
 
 
 class StateDiscriminator(nn.Module):
@@ -78,19 +74,13 @@ def diayn_reward(logits: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
     return log_q + math.log(n_skills)
 
 
-class DiaynReward:
+class DiaynReward(NetworkReward):
     """q(z|s) and its Adam optimiser as an `IntrinsicReward`: score a batch, then a CE step."""
 
     def __init__(self, layout: ObsLayout, n_skills: int, cfg: StateDiscriminatorConfig,
                  seed: int) -> None:
         self.cfg = cfg
-        self.device = torch.device(cfg.device)
-        with torch.random.fork_rng(devices=[]):
-            torch.manual_seed(seed)
-            self.net = StateDiscriminator(layout, n_skills, cfg.hidden)
-        self.net.to(self.device)
-        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, betas=cfg.betas, eps=cfg.eps,
-                                          fused=True)
+        super().__init__(lambda: StateDiscriminator(layout, n_skills, cfg.hidden), cfg, seed)
 
     def logits(self, next_obs: torch.Tensor) -> torch.Tensor:
         """q(.|s') logits [B, K] with the current weights, without gradients."""
@@ -104,21 +94,11 @@ class DiaynReward:
         with torch.enable_grad():
             logits = self.net(next_obs)
             loss = F.cross_entropy(logits, z)
-            self.optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-        self.optimizer.step()
+            self.minimise(loss)
         reward = diayn_reward(logits.detach(), z)
         accuracy = (logits.detach().argmax(-1) == z).float().mean()
         return reward, {"diayn/loss": loss.item(), "diayn/accuracy": accuracy.item(),
                         "diayn/reward": reward.mean().item()}
-
-    def state_dict(self) -> dict[str, Any]:
-        """A snapshot (deep copy) of the weights and the optimiser state."""
-        return copy.deepcopy({"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict()})
-
-    def load_state_dict(self, state: Mapping[str, Any]) -> None:
-        self.net.load_state_dict(state["net"])
-        self.optimizer.load_state_dict(state["optimizer"])
 
 
 @register("diayn")

@@ -226,7 +226,7 @@ def disk_state(run: PlannedRun) -> str:
     if config_conflicts(run):
         return "conflict"
     state = results.status(run.path)
-    if state == "complete":
+    if state == "complete" and (run.kind == "run" or (run.path / "skills.pt").is_file()):
         return "complete"
     if results.is_locked(run.path):
         return "running"
