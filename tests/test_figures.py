@@ -346,10 +346,22 @@ def test_absent_sweeps_make_their_claims_inconclusive(tmp_path: Path, frame: pd.
     assert "- `ablation_skills/slide/PushEnv-A/K4/seed{1,3} (no results)`" in text
 
 
+def test_learning_section_counts_runs_past_the_threshold() -> None:
+    final = pd.DataFrame({"sweep": ["comparison"] * 4, "method": ["slide", "slide", "sac", "sac"],
+                          "normalised_return": [0.5, 0.05, 0.0, 0.1]})
+    text = report.learning_section(final, threshold=0.1)
+    assert "2 of 4 complete runs do." in text and "Nothing has learned" not in text
+    assert "| comparison | SLIDE (ours) | 1/2 | 0.500 | 0.275 |" in text
+    assert "| comparison | SAC | 1/2 | 0.100 | 0.050 |" in text
+    floor = report.learning_section(final.assign(normalised_return=0.0))
+    assert "0 of 4 complete runs do. Nothing has learned at this scale" in floor
+
+
 def test_report_text_has_every_section(tmp_path: Path, frame: pd.DataFrame, oracle: pd.DataFrame) -> None:
     root = synthetic.write_tree(frame[frame["sweep"] == "ablation_terms"], tmp_path / "results", seconds=30)
     text = report.build(frame, oracle, root, sweeps_dir=None, **REPS)
-    for heading in ("## Verdicts", "## Scale and compute used", "## Claims", "## Aggregate statistics",
+    for heading in ("## Verdicts", "## Scale and compute used", "## Did anything learn at this scale?",
+                    "## Claims", "## Aggregate statistics",
                     "## How our setup differs from the paper", "## Decision rules and statistics"):
         assert heading in text
     for n in range(1, 7):

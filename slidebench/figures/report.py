@@ -52,6 +52,8 @@ from slidebench.figures.stats import Interval
 
 COMPETITIVE_GAP = 0.25
 EQUIVALENCE_MARGIN = 0.1
+LEARNED = 0.1
+"""A run has learned something when its final return reaches this fraction of the oracle's."""
 SINGLE_MODE = ("PushEnv-B", "TidyEnv-B")
 BASELINES = ("sac", "hrl", "diayn", "dads", "uniform")
 TERMS_FULL = "full"
@@ -345,6 +347,28 @@ def compute_section(compute: pd.DataFrame, scales: Mapping[str, Mapping[str, Any
             "pre-training is its own job, counted once however many target runs start from it.")
 
 
+def learning_section(final: pd.DataFrame, threshold: float = LEARNED) -> str:
+    """Markdown: per sweep and method, how many runs reach `threshold` of the oracle's return and
+    the best normalised final return, so a reader sees whether the scale run let anything learn
+    (when nothing did, every verdict is inconclusive by construction, not by a tie)."""
+    if final.empty:
+        return "No complete runs."
+    rows = []
+    for (sweep, method), group in final.groupby(["sweep", "method"], sort=False):
+        scores = group["normalised_return"].to_numpy(dtype=float)
+        rows.append([sweep, method_label(str(method)), f"{int((scores >= threshold).sum())}/{len(scores)}",
+                     f"{np.max(scores):.3f}", f"{np.mean(scores):.3f}"])
+    learned = int((final["normalised_return"].to_numpy(dtype=float) >= threshold).sum())
+    head = (f"A run counts as having learned when its final return reaches {threshold:g} of the "
+            f"oracle's. {learned} of {len(final)} complete runs do.")
+    if learned == 0:
+        head += (" Nothing has learned at this scale, so no claim can be tested here: the verdicts "
+                 "below are inconclusive because every method sits at the same floor, not because "
+                 "the methods tie at a useful level.")
+    return head + "\n\n" + _table(["sweep", "method", "runs learned", "best normalised", "mean normalised"],
+                                   rows)
+
+
 def _num(value: Any) -> str:
     return f"{value:,}" if isinstance(value, int) else str(value)
 
@@ -400,7 +424,7 @@ def differences(budgets: Sequence[Mapping[str, Any]], seeds: int | None = None) 
 
 
 def render(claims: Sequence[Claim], *, tables: dict[str, pd.DataFrame] | None, compute: str,
-           differences_md: Sequence[str], missing: Sequence[str] = (),
+           differences_md: Sequence[str], missing: Sequence[str] = (), learning: str = "",
            oracle: pd.DataFrame | None = None, figures: Sequence[str] = ()) -> str:
     """The whole REPORT.md as a string (pure: everything it shows arrives as an argument)."""
     out = ["# Reproduction report: SLIDE (Fang et al., RSS 2021)", "",
@@ -414,6 +438,8 @@ def render(claims: Sequence[Claim], *, tables: dict[str, pd.DataFrame] | None, c
         out += ["**Missing runs** (left out of every number below, `--allow-missing`):", ""]
         out += [f"- `{line}`" for line in missing] + [""]
     out += ["## Scale and compute used", "", compute, ""]
+    if learning:
+        out += ["## Did anything learn at this scale?", "", learning, ""]
     if figures:
         out += ["## Figures", ""] + [f"![{f}]({f})" for f in figures] + [""]
     out += ["## Claims", ""]
@@ -475,7 +501,7 @@ def build(frame: pd.DataFrame, oracle: pd.DataFrame, root: str | Path, *,
     seeds = int(final.groupby(["sweep", "method", "task", "variant"])["seed"].nunique().max()) \
         if not final.empty else None
     return render(claims, tables=tables, compute=compute_section(compute, scale_budgets()),
-                  differences_md=differences(budgets, seeds),
+                  differences_md=differences(budgets, seeds), learning=learning_section(final),
                   missing=data.missing_lines(missing, expected), oracle=oracle, figures=figures)
 
 
