@@ -353,8 +353,13 @@ def learning_section(final: pd.DataFrame, threshold: float = LEARNED) -> str:
     (when nothing did, every verdict is inconclusive by construction, not by a tie)."""
     if final.empty:
         return "No complete runs."
+    def order(key: tuple[Any, Any]) -> tuple[int, int, str]:
+        sweep, method = key
+        return (data.SWEEPS.index(sweep) if sweep in data.SWEEPS else len(data.SWEEPS),
+                data.METHODS.index(method) if method in data.METHODS else len(data.METHODS), str(method))
+
     rows = []
-    for (sweep, method), group in final.groupby(["sweep", "method"], sort=False):
+    for (sweep, method), group in sorted(final.groupby(["sweep", "method"]), key=lambda g: order(g[0])):
         scores = group["normalised_return"].to_numpy(dtype=float)
         rows.append([sweep, method_label(str(method)), f"{int((scores >= threshold).sum())}/{len(scores)}",
                      f"{np.max(scores):.3f}", f"{np.mean(scores):.3f}"])
