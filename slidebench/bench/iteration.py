@@ -16,9 +16,8 @@ from typing import Any
 
 import numpy as np
 import torch
-from hydra import compose, initialize_config_module
-from omegaconf import OmegaConf
 
+from slidebench.bench.record import compose_run_config
 from slidebench.envs.registry import family_of, make_env
 from slidebench.loop import Budget, Loop
 from slidebench.run import method_factory, validate
@@ -36,11 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _config(args: argparse.Namespace) -> dict[str, Any]:
     """The run config of the measured run: warm-up plus timed iterations of pre-training only."""
-    with initialize_config_module("slidebench.conf", version_base=None):
-        cfg = compose("run", overrides=[f"method={args.method}", f"task={args.task}", "scale=mini",
-                                        "progress=false", "record=false",
-                                        f"compile={str(not args.eager).lower()}", *args.overrides])
-    resolved: dict[str, Any] = OmegaConf.to_container(cfg, resolve=True)  # type: ignore[assignment]
+    resolved = compose_run_config(args.method, args.task, [
+        "scale=mini", "record=false", f"compile={str(not args.eager).lower()}", *args.overrides])
     validate(resolved)
     return resolved
 

@@ -134,7 +134,8 @@ def bench_env(name: str, episodes: int) -> dict[str, Any]:
     return out
 
 
-def _compose(method: str, task: str, overrides: list[str]) -> dict[str, Any]:
+def compose_run_config(method: str, task: str, overrides: list[str]) -> dict[str, Any]:
+    """The resolved run config `python -m slidebench.run` would build (progress bar off)."""
     from hydra import compose, initialize_config_module
     from omegaconf import OmegaConf
 
@@ -151,7 +152,7 @@ def bench_training(args: argparse.Namespace) -> dict[str, Any]:
     from slidebench import methods
 
     torch.set_num_threads(1)
-    cfg = _compose(args.method, args.task, [])
+    cfg = compose_run_config(args.method, args.task, [])
     budget = Budget(pretrain_iters=args.pretrain_iters, target_iters=args.target_iters,
                     eval_every=max(args.target_iters // 2, 1), eval_episodes=args.eval_episodes,
                     checkpoint_every=10**9)
@@ -225,7 +226,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         iteration_ms = results["training"]["ms_per_iteration"]
     else:
         iteration_ms = statistics.mean(r["env_ms_per_step"] for r in results["envs"].values())
-    every = _compose("slide", "PushEnv-A", [])["record_pretrain_every"] if args.method != "none" \
+    every = compose_run_config("slide", "PushEnv-A", [])["record_pretrain_every"] if args.method != "none" \
         else 50_000
     results["projected"] = projections(per_step, iteration_ms, every)
     print(_table(results))
