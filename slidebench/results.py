@@ -40,6 +40,12 @@ class RunKey:
     seed: int
 
 
+def is_complete(path: Path, needs_skills: bool = False) -> bool:
+    """Its status says complete (and, for a pre-training job, its skills.pt is there: results/ in
+    git keeps a finished job's status without the skills, so a fresh clone redoes it)."""
+    return status(path) == "complete" and (not needs_skills or (path / "skills.pt").is_file())
+
+
 def status(path: Path) -> str:
     """A run directory's state: complete | running | failed (from status.json) or pending (none).
 

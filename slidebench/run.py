@@ -30,7 +30,7 @@ from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
 import slidebench.conf  # noqa: F401  (registers the learner config nodes)
-from slidebench import methods
+from slidebench import methods, results
 from slidebench.config import build
 from slidebench.envs.registry import env_names, family_of
 from slidebench.envs.spec import targets
@@ -127,12 +127,6 @@ class RunDir:
         self.skills = path / "skills.pt"
         self.status = path / "status.json"
 
-    def is_complete(self, needs_skills: bool = False) -> bool:
-        """Its status says complete (and, for a pre-training job, its skills.pt is there: results/
-        in git keeps a finished job's status without the skills, so a fresh clone redoes it)."""
-        done = self.status.is_file() and json.loads(self.status.read_text()).get("state") == "complete"
-        return done and (not needs_skills or self.skills.is_file())
-
     def rows(self, path: Path) -> int:
         return sum(1 for _ in open(path)) if path.is_file() else 0
 
@@ -157,7 +151,7 @@ def run(cfg: Mapping[str, Any]) -> Path:
     budget, path = validate(cfg)
     recorder = recorder_from_config(path, cfg, family_of(cfg["task"]), budget.pretrain_iters)
     rundir = RunDir(path)
-    if rundir.is_complete(needs_skills=bool(cfg.get("pretrain_only", False))):
+    if results.is_complete(path, needs_skills=bool(cfg.get("pretrain_only", False))):
         print(f"{path}: already complete")
         return path
     atomic_write(path / "config.yaml", OmegaConf.to_yaml(OmegaConf.create(dict(cfg))).encode())

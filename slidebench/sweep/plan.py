@@ -225,9 +225,9 @@ def disk_state(run: PlannedRun) -> str:
     """complete | running (another process holds it) | failed | partial | pending | conflict."""
     if config_conflicts(run):
         return "conflict"
-    state = results.status(run.path)
-    if state == "complete" and (run.kind == "run" or (run.path / "skills.pt").is_file()):
+    if results.is_complete(run.path, needs_skills=run.kind == "pretrain"):
         return "complete"
+    state = results.status(run.path)
     if results.is_locked(run.path):
         return "running"
     if state == "failed":
