@@ -115,13 +115,14 @@ class DQNLearner:
         self._exp_avg_sq = torch.zeros_like(self._theta)
         self._step = 0
         self.act_steps = 0  # calls to `act` on the epsilon schedule
-        self._net_loaded = False  # whether the modules hold the current parameters
         self._update_fn = CompiledOrEager(self._update, cfg.compile)
+        self._q_fn = CompiledOrEager(self._greedy_q, cfg.compile, grad=False)
 
     @property
     def compiled(self) -> bool:
-        """Whether updates run compiled (False when eager by config or after a fallback)."""
-        return self._update_fn.compiled
+        """Whether updates and Q evaluations run compiled (False when eager by config or after a
+        fallback)."""
+        return self._update_fn.compiled and self._q_fn.compiled
 
     @property
     def epsilon(self) -> float:
@@ -133,11 +134,7 @@ class DQNLearner:
     def q_values(self, obs_flat: np.ndarray) -> np.ndarray:
         """Q values [n_actions] for one flat observation, or [n, n_actions] for n of them."""
         obs = torch.as_tensor(np.asarray(obs_flat), dtype=torch.float32, device=self.device)
-        if not self._net_loaded:
-            self._net.load_into_modules(self._theta)
-            self._net_loaded = True
-        with torch.no_grad():
-            q = self._q(None, obs.reshape(-1, self.layout.flat_dim))
+        q = self._q_fn(self._theta, obs.reshape(-1, self.layout.flat_dim))
         return q.reshape(*obs.shape[:-1], self.n_actions).cpu().numpy()
 
     def act(self, obs_flat: np.ndarray, epsilon: float | None, rng: np.random.Generator) -> int:
@@ -169,7 +166,6 @@ class DQNLearner:
             batch["next_obs"].to(self.device), batch["discount"].to(self.device),
         )
         self._theta, self._target, self._exp_avg, self._exp_avg_sq, metrics = out
-        self._net_loaded = False
         loss, q_mean = metrics.tolist()
         return {"loss": loss, "q_mean": q_mean}
 
@@ -195,8 +191,12 @@ class DQNLearner:
             metrics = torch.stack([loss, q_taken.mean()]).detach()
         return theta, target, exp_avg, exp_avg_sq, metrics
 
-    def _q(self, params: Params | None, obs: Tensor) -> Tensor:
+    def _q(self, params: Params, obs: Tensor) -> Tensor:
         return self._net.call("head", params, self._net.call("encoder", params, obs))
+
+    def _greedy_q(self, theta: Tensor, obs: Tensor) -> Tensor:
+        """The pure Q evaluation behind `q_values` (compiled like the update)."""
+        return self._q(self._net.unflatten(theta), obs)
 
     def state_dict(self) -> dict[str, Any]:
         """Q-network, target network, Adam state and the exploration schedule, as copies."""
@@ -220,4 +220,3 @@ class DQNLearner:
         self._exp_avg_sq = adam["exp_avg_sq"].clone().to(self.device)
         self._step = int(adam["step"])
         self.act_steps = int(state["act_steps"])
-        self._net_loaded = False

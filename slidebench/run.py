@@ -7,7 +7,7 @@ The run directory holds everything the run wrote and nothing is written outside 
   skills.pt       the pre-training artifact (reusable with `pretrained=PATH`)
   checkpoint.pt   networks, optimisers, replay, RNG states and loop counters (resume exactly)
   recordings/     MCAP trajectories: evaluation rounds and pre-training samples (slidebench/record)
-  status.json     written last: {"state": "complete", ...}
+  status.json     written last: {"state": "complete", "code": <git commit>, ...}
 A complete run is not repeated; a partial one resumes from its checkpoint.
 `pretrain_only=true` stops after pre-training (skills.pt written, no eval rows): a sweep's shared
 pre-training job, whose skills.pt every target run of that family and seed loads with `pretrained`.
@@ -16,8 +16,10 @@ pre-training job, whose skills.pt every target run of that family and seed loads
 from __future__ import annotations
 
 import dataclasses
+import importlib.metadata
 import json
 import os
+import subprocess
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -146,6 +148,23 @@ class RunDir:
         atomic_write(self.status, json.dumps({"state": state, **info}, indent=1).encode())
 
 
+def code_version() -> str:
+    """The code a run ran, for status.json: the checkout's git commit, with "-dirty" when its
+    code (slidebench/, tasks/) has uncommitted changes, or the package version outside a
+    checkout. A result committed under results/ can then be traced to the code that made it."""
+    root = Path(__file__).resolve().parents[1]
+    git = ["git", "-C", str(root)]
+    try:
+        commit, dirty = (subprocess.run([*git, *args], capture_output=True, text=True, check=True,
+                                        timeout=30).stdout.strip()
+                         for args in (["rev-parse", "HEAD"],
+                                      ["status", "--porcelain", "--untracked-files=no", "--",
+                                       "slidebench", "tasks"]))
+    except (OSError, subprocess.SubprocessError):
+        return f"slidebench {importlib.metadata.version('slidebench')}"
+    return commit + ("-dirty" if dirty else "")
+
+
 def run(cfg: Mapping[str, Any]) -> Path:
     """Run (or resume, or skip if complete) one run; returns its directory."""
     budget, path = validate(cfg)
@@ -208,14 +227,15 @@ def run(cfg: Mapping[str, Any]) -> Path:
             loop.method.load_skills(torch.load(cfg["pretrained"], weights_only=False))
             loop.state.phase = "target"
             bar.update(budget.pretrain_iters)
-    rundir.write_status("running", family=family_of(cfg["task"]))
+    code = code_version()
+    rundir.write_status("running", family=family_of(cfg["task"]), code=code)
     loop.run(progress=lambda steps, _m: bar.update(steps))
     bar.close()
     if recorder is not None:
         recorder.close()
     on_checkpoint()
     rundir.write_status("complete", seconds=round(time.time() - started, 1),
-                        final_return=last_eval.get("eval"))
+                        final_return=last_eval.get("eval"), code=code)
     return path
 
 

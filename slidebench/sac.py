@@ -122,19 +122,9 @@ class ParamVector:
         """Per module, its parameters as views into `flat`."""
         return {key: spec.views(flat[self.starts[key]:]) for key, spec in self.specs.items()}
 
-    def call(self, key: str, params: Params | None, *args: Tensor) -> Tensor:
-        """Evaluate module `key` with the given (unflattened) parameters, or with the module's
-        own ones (see `load_into_modules`) when `params` is None."""
-        if params is None:
-            return self.modules[key](*args)
+    def call(self, key: str, params: Params, *args: Tensor) -> Tensor:
+        """Evaluate module `key` with the given (unflattened) parameters."""
         return functional_call(self.modules[key], dict(params[key]), args, tie_weights=False)
-
-    def load_into_modules(self, flat: Tensor) -> None:
-        """Copy `flat` into the modules' own parameters, for plain module calls when acting (a
-        fraction of the cost of `functional_call` for a single observation)."""
-        own: list[Tensor] = [p for m in self.modules.values() for p in m.parameters()]
-        with torch.no_grad():
-            torch._foreach_copy_(own, leaves(self.unflatten(flat)))
 
     def named(self, flat: Tensor) -> dict[str, Tensor]:
         """`{"module.param": tensor}` copies, the readable form used in checkpoints."""
@@ -187,16 +177,18 @@ def _use_repo_inductor_cache() -> None:
 class CompiledOrEager:
     """Calls `fn` compiled as one graph, or eagerly; a failed compile warns and falls back.
 
-    Compilation happens on the first call. Until a compiled call has succeeded, any exception
-    is taken as a compile failure (missing C++ compiler, unsupported op, ...), so the learner
-    keeps working; afterwards exceptions propagate as usual. Calls run with grad mode on, since
-    `fn` takes gradients itself.
+    Compilation happens on the first call (and again for each new input shape). Until a compiled
+    call has succeeded, any exception is taken as a compile failure (missing C++ compiler,
+    unsupported op, ...), so the learner keeps working; afterwards exceptions propagate as usual.
+    With `grad` (updates, which take gradients themselves) calls run with grad mode on; without
+    it (acting) under `torch.no_grad`.
     """
 
-    def __init__(self, fn: Callable[..., Any], compile: bool) -> None:
+    def __init__(self, fn: Callable[..., Any], compile: bool, grad: bool = True) -> None:
         self._eager = fn
         self._fn = fn
         self._verified = not compile
+        self._grad_mode = torch.enable_grad if grad else torch.no_grad
         self._tracing: AbstractContextManager[Any] = nullcontext()
         if compile:
             # trace_autograd_ops lets dynamo put `torch.autograd.grad` inside the graph; entered
@@ -216,7 +208,7 @@ class CompiledOrEager:
         return self._fn is not self._eager
 
     def __call__(self, *args: Any) -> Any:
-        with torch.enable_grad(), self._tracing:
+        with self._grad_mode(), self._tracing:
             if self._verified:
                 return self._fn(*args)
             try:
@@ -340,13 +332,14 @@ class SACLearner:
         self._update_gen = torch.Generator(self.device).manual_seed(int(update_seed))
         self._act_gen = torch.Generator(self.device).manual_seed(int(act_seed))
         self._skill_ids = torch.arange(n_skills, device=self.device)
-        self._actor_loaded = False  # whether the actor modules hold the current parameters
         self._update_fn = CompiledOrEager(self._update, cfg.compile)
+        self._act_fn = CompiledOrEager(self._act, cfg.compile, grad=False)
 
     @property
     def compiled(self) -> bool:
-        """Whether updates run compiled (False when eager by config or after a fallback)."""
-        return self._update_fn.compiled
+        """Whether updates and acting run compiled (False when eager by config or after a
+        fallback)."""
+        return self._update_fn.compiled and self._act_fn.compiled
 
     @property
     def alpha(self) -> float:
@@ -372,22 +365,25 @@ class SACLearner:
         deterministic: bool, rng: np.random.Generator | None = None,
     ) -> np.ndarray:
         """Actions [n, act_dim] for n flat observations [n, obs_dim] (and n skill indices)."""
-        with torch.no_grad():
-            obs = torch.as_tensor(obs_flat, dtype=torch.float32, device=self.device)
-            onehot = self._one_hot(self._skill_tensor(skills, len(obs)))
-            if not self._actor_loaded:
-                self._actor.load_into_modules(self._theta[:self._actor.size])
-                self._actor_loaded = True
-            mean, raw_log_std = self._actor_out(None, obs, onehot)
-            if deterministic:
-                return torch.tanh(mean).cpu().numpy()
-            if rng is None:
-                noise = torch.randn(mean.shape, generator=self._act_gen, device=self.device)
-            else:
-                noise = torch.as_tensor(rng.standard_normal(mean.shape), dtype=torch.float32,
-                                        device=self.device)
-            action, _ = squashed_gaussian(mean, raw_log_std, noise, self.cfg.log_std_bounds)
-            return action.cpu().numpy()
+        obs = torch.as_tensor(obs_flat, dtype=torch.float32, device=self.device)
+        skill = self._skill_tensor(skills, len(obs))
+        shape = (len(obs), self.act_dim)
+        if deterministic:
+            noise = torch.zeros(shape, device=self.device)
+        elif rng is None:
+            noise = torch.randn(shape, generator=self._act_gen, device=self.device)
+        else:
+            noise = torch.as_tensor(rng.standard_normal(shape), dtype=torch.float32,
+                                    device=self.device)
+        return self._act_fn(self._theta[:self._actor.size], obs, skill, noise).cpu().numpy()
+
+    def _act(self, actor_theta: Tensor, obs: Tensor, skill: Tensor | None, noise: Tensor
+             ) -> Tensor:
+        """The pure policy: tanh(mean + std * noise); zero noise gives the deterministic action
+        tanh(mean) exactly, so one (compiled) graph serves both."""
+        mean, raw_log_std = self._actor_out(self._actor.unflatten(actor_theta), obs,
+                                            self._one_hot(skill))
+        return squashed_gaussian(mean, raw_log_std, noise, self.cfg.log_std_bounds)[0]
 
     # -- learning ------------------------------------------------------------------------------
 
@@ -413,7 +409,6 @@ class SACLearner:
             batch["next_obs"].to(self.device), batch["discount"].to(self.device), skill, noise,
         )
         self._theta, self._target, self._exp_avg, self._exp_avg_sq, metrics = out
-        self._actor_loaded = False
         critic, actor, alpha, entropy = metrics.tolist()
         return {"critic_loss": critic, "actor_loss": actor, "alpha": alpha, "entropy": entropy}
 
@@ -461,7 +456,7 @@ class SACLearner:
     # -- network pieces ------------------------------------------------------------------------
 
     def _actor_out(
-        self, params: Params | None, obs: Tensor, onehot: Tensor | None
+        self, params: Params, obs: Tensor, onehot: Tensor | None
     ) -> tuple[Tensor, Tensor]:
         features = _with_skill(self._actor.call("encoder", params, obs), onehot)
         mean, raw_log_std = self._actor.call("head", params, features).chunk(2, dim=-1)
@@ -537,4 +532,3 @@ class SACLearner:
         self._step = int(adam["step"])
         self._update_gen.set_state(state["update_generator"])
         self._act_gen.set_state(state["act_generator"])
-        self._actor_loaded = False

@@ -139,7 +139,7 @@ def test_state_dict_round_trip_resumes_bit_identically() -> None:
 @pytest.mark.skipif(shutil.which("g++") is None and shutil.which("c++") is None,
                     reason="torch.compile's C++ backend needs a C++ compiler")
 @pytest.mark.filterwarnings("ignore::DeprecationWarning")
-def test_compiled_update_matches_eager() -> None:
+def test_compiled_update_and_q_values_match_eager() -> None:
     batch = _batches(1, n_actions=6)[0]
     eager = DQNLearner(LAYOUT, 6, FAST, seed=6)
     compiled = DQNLearner(LAYOUT, 6, DQNConfig(hidden=32, batch_size=64, lr=1e-3, tau=0.05,
@@ -152,3 +152,6 @@ def test_compiled_update_matches_eager() -> None:
     a, b = compiled.state_dict(), eager.state_dict()
     for name in a["q_network"]:
         torch.testing.assert_close(a["q_network"][name], b["q_network"][name], rtol=0, atol=1e-6)
+    obs = batch["next_obs"][:1].numpy()
+    np.testing.assert_allclose(compiled.q_values(obs), eager.q_values(obs), rtol=0, atol=1e-5)
+    assert compiled.compiled

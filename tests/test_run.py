@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -32,6 +33,7 @@ def test_slide_run_writes_the_run_directory(tmp_path: Path, run_config, task: st
     assert np.isfinite(evals.average_return).all()
     status = json.loads((path / "status.json").read_text())
     assert status["state"] == "complete"
+    assert re.fullmatch(r"[0-9a-f]{40}(-dirty)?|slidebench \S+", status["code"]), status["code"]
     for name in ("config.yaml", "checkpoint.pt", "skills.pt", "metrics.jsonl"):
         assert (path / name).is_file(), name
     phases = {json.loads(line)["phase"] for line in (path / "metrics.jsonl").open()}

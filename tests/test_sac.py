@@ -232,8 +232,9 @@ def test_skill_arguments_are_checked() -> None:
 @pytest.mark.skipif(shutil.which("g++") is None and shutil.which("c++") is None,
                     reason="torch.compile's C++ backend needs a C++ compiler")
 @pytest.mark.filterwarnings("ignore::DeprecationWarning")
-def test_compiled_update_matches_eager() -> None:
-    """One compiled update (~30 s to compile cold, ~5 s from .cache/inductor) equals eager."""
+def test_compiled_update_and_acting_match_eager() -> None:
+    """One compiled update (~30 s to compile cold, ~5 s from .cache/inductor) equals eager, and
+    so do the compiled policy's actions after it (stochastic and deterministic)."""
     layout = ObsLayout(gripper_dim=3, n_slots=3, object_dim=8)  # the PushEnv layout
     cfg = SACConfig(hidden=64, batch_size=128)
     eager = SACLearner(layout, 3, 2, cfg, seed=5)
@@ -253,3 +254,8 @@ def test_compiled_update_matches_eager() -> None:
         for name in a[key]:
             torch.testing.assert_close(a[key][name], b[key][name], rtol=0, atol=1e-6)
     torch.testing.assert_close(a["log_alpha"], b["log_alpha"], rtol=0, atol=1e-6)
+    obs = rng.standard_normal((1, layout.flat_dim)).astype(np.float32)
+    for deterministic in (False, True):
+        np.testing.assert_allclose(compiled.act_batch(obs, [1], deterministic),
+                                   eager.act_batch(obs, [1], deterministic), rtol=0, atol=1e-6)
+    assert compiled.compiled

@@ -4,14 +4,18 @@ One iteration is one environment step of pre-training with everything SLIDE does
 skill policy acts, SAC takes its update on a fresh batch, and the per-episode discriminator and
 generator updates are amortised over the episode's steps. It runs the real loop (`Loop`) on the
 config `python -m slidebench.run` builds, past the replay warm-up, so it measures what a run costs.
-Side by side in the same process it also steps the same pre-training environment with uniform
-random actions, so the table says how much of an iteration the physics alone takes.
+The method's protocol calls are timed during the run, so the table splits an iteration into acting,
+`observe` (replay and the SAC update), `end_episode` (discriminator and generator, amortised over
+the episode's steps) and the rest (environment and loop). Side by side in the same process it also
+steps the same pre-training environment with uniform random actions, so the table says how much of
+an iteration the physics alone takes.
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -29,6 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--task", default="PushEnv-A", help="target task; pre-training runs on its family")
     parser.add_argument("--iterations", type=int, default=2000, help="timed iterations (default 2000)")
     parser.add_argument("--eager", action="store_true", help="no torch.compile (default: compiled)")
+    parser.add_argument("--env-seconds", type=float, default=5.0,
+                        help="how long the env-alone comparison steps (default 5)")
     parser.add_argument("overrides", nargs="*", default=[],
                         help="run-config overrides, e.g. method.n_skills=16")
 
@@ -41,7 +47,32 @@ def _config(args: argparse.Namespace) -> dict[str, Any]:
     return resolved
 
 
-def _env_steps_per_s(task: str, seconds: float = 5.0) -> float:
+class _CallTimer:
+    """Wall-clock seconds spent in some of an object's methods, by wrapping them in place."""
+
+    def __init__(self, target: Any, names: tuple[str, ...]) -> None:
+        self.seconds = dict.fromkeys(names, 0.0)
+        for name in names:
+            setattr(target, name, self._timed(name, getattr(target, name)))
+
+    def _timed(self, name: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            start = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.seconds[name] += time.perf_counter() - start
+        return timed
+
+    def reset(self) -> None:
+        self.seconds = dict.fromkeys(self.seconds, 0.0)
+
+
+_PARTS = {"act": "method act", "observe": "method observe (replay, SAC update)",
+          "end_episode": "method end_episode (amortised)"}
+
+
+def _env_steps_per_s(task: str, seconds: float) -> float:
     """Control steps/s of the family's environment under uniform random actions (fresh tasks)."""
     env = make_env(family_of(task), seed=0)
     spec = env.action_spec()
@@ -66,6 +97,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                 on_eval=lambda *_: None, on_metrics=lambda *_: None, on_checkpoint=lambda: None)
     if not loop.method.pretrains:
         raise SystemExit(f"--method {args.method} has no pre-training stage to time")
+    timer = _CallTimer(loop.method, tuple(_PARTS))
     marks: dict[str, float] = {}
     done = 0
 
@@ -74,21 +106,31 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         done += steps
         if "start" not in marks and done >= warmup:
             marks["start"], marks["start_iter"] = time.perf_counter(), done
+            timer.reset()
         if done >= budget.pretrain_iters and "end" not in marks:
             marks["end"], marks["end_iter"] = time.perf_counter(), done
+            parts.update(timer.seconds)
+
+    parts: dict[str, float] = {}
 
     loop.run(progress=progress)
-    iters_per_s = (marks["end_iter"] - marks["start_iter"]) / (marks["end"] - marks["start"])
-    env_per_s = _env_steps_per_s(cfg["task"])
+    iterations = marks["end_iter"] - marks["start_iter"]
+    iters_per_s = iterations / (marks["end"] - marks["start"])
+    env_per_s = _env_steps_per_s(cfg["task"], args.env_seconds)
+    part_ms = {name: 1e3 * seconds / iterations for name, seconds in parts.items()}
+    part_ms["rest"] = 1e3 / iters_per_s - sum(part_ms.values())
     results = {"method": args.method, "task": cfg["task"], "compiled": not args.eager,
-               "iterations": int(marks["end_iter"] - marks["start_iter"]),
+               "iterations": int(iterations),
                "iterations_per_s": iters_per_s, "ms_per_iteration": 1e3 / iters_per_s,
+               **{f"{name}_ms": ms for name, ms in part_ms.items()},
                "env_steps_per_s": env_per_s, "env_ms_per_step": 1e3 / env_per_s,
                "env_share": iters_per_s / env_per_s}
     print(f"{args.method} pre-training on {family_of(cfg['task'])} "
           f"({'compiled' if results['compiled'] else 'eager'}, 1 thread), "
           f"{results['iterations']} timed iterations after {warmup} warm-up:")
     print(f"  full iteration        {iters_per_s:7.1f} it/s   {1e3 / iters_per_s:6.2f} ms")
+    for name, label in {**_PARTS, "rest": "environment and loop"}.items():
+        print(f"    {label:<40} {part_ms[name]:6.2f} ms")
     print(f"  env step alone        {env_per_s:7.1f} steps/s {1e3 / env_per_s:6.2f} ms "
           f"(random actions; {100 * results['env_share']:.0f}% of an iteration)")
     return results
