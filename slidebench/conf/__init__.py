@@ -3,7 +3,9 @@
 Each learner's defaults live once, in its config dataclass (with their sources in its docstrings).
 They are stored here as hydra nodes in the group `learner`, so a method config pulls them in with
 `defaults: [/learner/sac@sac, ...]`; every key then exists (`method.sac.lr=1e-3` needs no `+`), an
-unknown key fails at composition, and `slidebench.config.build` checks the values' types.
+unknown key fails at composition, and `slidebench.config.build` checks the values' types. Besides
+the shared learners below, a method registers its own (`register(name, learner_configs=...)`,
+e.g. DIAYN's `diayn_discriminator`).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from slidebench.discriminator import DiscriminatorConfig
 from slidebench.dqn import DQNConfig
 from slidebench.generator import GeneratorConfig
 from slidebench.hierarchy import StageConfig
+from slidebench.methods import learner_configs
 from slidebench.sac import SACConfig
 
 LEARNER_CONFIGS: dict[str, type] = {
@@ -36,7 +39,7 @@ def defaults_of(cls: type) -> dict[str, Any]:
 
 def register_learner_configs() -> None:
     store = ConfigStore.instance()
-    for name, cls in LEARNER_CONFIGS.items():
+    for name, cls in {**LEARNER_CONFIGS, **learner_configs()}.items():
         store.store(group="learner", name=name, node=defaults_of(cls))
 
 

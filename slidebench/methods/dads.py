@@ -222,7 +222,7 @@ class DadsReward(NetworkReward):
         self.moments.load_state_dict(state["moments"])
 
 
-@register("dads")
+@register("dads", learner_configs={"dads_dynamics": SkillDynamicsConfig})
 class Dads(SkillMethod):
     """DADS as a method adapter (see the module docstring)."""
 

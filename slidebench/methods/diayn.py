@@ -101,7 +101,7 @@ class DiaynReward(NetworkReward):
                         "diayn/reward": reward.mean().item()}
 
 
-@register("diayn")
+@register("diayn", learner_configs={"diayn_discriminator": StateDiscriminatorConfig})
 class Diayn(SkillMethod):
     """DIAYN as a method adapter (see the module docstring)."""
 

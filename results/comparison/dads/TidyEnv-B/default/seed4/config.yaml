@@ -58,6 +58,7 @@ method:
     betas:
     - 0.9
     - 0.999
+    eps: 1.0e-08
     norm_momentum: 0.99
     var_floor: 1.0e-06
     device: cpu

@@ -58,6 +58,7 @@ method:
     betas:
     - 0.9
     - 0.999
+    eps: 1.0e-08
     device: cpu
 budget:
   pretrain_iters: 5000
