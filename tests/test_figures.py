@@ -292,6 +292,10 @@ def test_claim5_6_rule() -> None:
     assert v == Verdict.NOT_REPRODUCED and "K4" in why
     assert report.verdict_optimum(means, {**vs, "K256": ZERO}, "K64", near, edges)[0] == Verdict.INCONCLUSIVE
     assert report.verdict_optimum({"K64": 0.5}, {}, "K64", near, edges)[0] == Verdict.INCONCLUSIVE
+    # all variants level (e.g. every run at the floor): the tie is named, no single "best"
+    flat = dict.fromkeys(means, 0.0)
+    v, why = report.verdict_optimum(flat, dict.fromkeys(vs, ZERO), "K64", near, edges)
+    assert v == Verdict.INCONCLUSIVE and "tied" in why and all(k in why for k in flat)
 
 
 # --------------------------------------------------------------------------------------------

@@ -169,12 +169,14 @@ def verdict_optimum(means: Mapping[str, float], vs_paper: Mapping[str, Interval]
     far_better = [v for v, iv in vs_paper.items() if v not in close and iv.below(0)]
     if far_better:
         return Verdict.NOT_REPRODUCED, f"significantly better than {paper}: {_names(far_better)}"
-    best = max(finite, key=finite.__getitem__)
+    top = max(finite.values())
+    tied = [k for k, v in finite.items() if v == top]
+    best = (f"best mean at {tied[0]}" if len(tied) == 1 else
+            f"best mean tied ({top:.2f}) between {_names(tied)}")
     ends_worse = [e for e in edges if e in vs_paper and vs_paper[e].above(0)]
-    if best in close and len(ends_worse) == len(edges):
-        return Verdict.REPRODUCED, (f"best mean at {best}; {paper} significantly beats both ends "
-                                    f"({_names(edges)})")
-    parts = [f"best mean at {best}"]
+    if set(tied) <= close and len(ends_worse) == len(edges):
+        return Verdict.REPRODUCED, f"{best}; {paper} significantly beats both ends ({_names(edges)})"
+    parts = [best]
     if len(ends_worse) < len(edges):
         unclear = [e for e in edges if e not in ends_worse]
         parts.append(f"{paper} is not significantly better than {_names(unclear)}")
