@@ -306,6 +306,17 @@ def require_oracle(root: str | Path) -> pd.DataFrame:
     return table
 
 
+def check_oracle_for(figure: str, oracle: pd.DataFrame | None, allow_missing: bool) -> None:
+    """A figure drawn without the oracle table loses its reference: an error saying how to make
+    it, or with `allow_missing` a warning."""
+    if oracle is not None:
+        return
+    if not allow_missing:
+        raise FileNotFoundError(f"no oracle table (results/{ORACLE_FILE}): run "
+                                "`python -m slidebench.figures oracle` first")
+    warnings.warn(f"no oracle table: {figure} drawn without the oracle reference", stacklevel=3)
+
+
 def compute_used(root: str | Path) -> pd.DataFrame:
     """Per sweep, job kind ("run", or "pretrain" for a shared pre-training job, which sits under
     the family's name) and budget: the number of jobs, how many are complete and the summed

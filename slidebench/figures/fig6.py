@@ -10,7 +10,6 @@ Output: paper/fig6.png and paper/fig6.pdf.
 from __future__ import annotations
 
 import math
-import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -55,11 +54,7 @@ def draw(frame: pd.DataFrame, oracle: pd.DataFrame | None, out: str | Path, *,
     expected = data.default_grid(COMPARISON) if expected is None else expected
     rows, missing = data.complete_runs(frame[frame["sweep"] == COMPARISON], expected,
                                        allow_missing=allow_missing, root=root)
-    if oracle is None:
-        if not allow_missing:
-            raise FileNotFoundError("no oracle table (results/oracle.csv): run "
-                                    "`python -m slidebench.figures oracle` first")
-        warnings.warn("no oracle table: Fig. 6 drawn without the oracle reference", stacklevel=2)
+    data.check_oracle_for("Fig. 6", oracle, allow_missing)
     tasks = list(dict.fromkeys(expected["task"]))
     methods = list(dict.fromkeys(expected["method"]))
     colours = palette()

@@ -10,7 +10,6 @@ seeds; the dashed line is the scripted oracle on PushEnv-A. Reads the sweeps `ab
 
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -53,11 +52,7 @@ def draw(frame: pd.DataFrame, oracle: pd.DataFrame | None, out: str | Path, *,
     expected = expected_grid() if expected is None else expected
     rows, missing = data.complete_runs(frame[frame["sweep"].isin(list(ABLATIONS))], expected,
                                        allow_missing=allow_missing, root=root)
-    if oracle is None:
-        if not allow_missing:
-            raise FileNotFoundError("no oracle table (results/oracle.csv): run "
-                                    "`python -m slidebench.figures oracle` first")
-        warnings.warn("no oracle table: Fig. 7 drawn without the oracle reference", stacklevel=2)
+    data.check_oracle_for("Fig. 7", oracle, allow_missing)
     final = stats.final_returns(rows, last_k)
     colour = palette()["slide"]
     fig = Figure(figsize=(13.5, 3.6), layout="constrained")
