@@ -76,6 +76,21 @@ def test_profile_builds(tmp_path: Path, frame: pd.DataFrame, oracle: pd.DataFram
     _built(profiles.draw(final, tmp_path, reps=200), "profile")
 
 
+@pytest.mark.parametrize("figure", ["fig6", "fig7", "profile"])
+def test_the_same_results_redraw_byte_identical_files(tmp_path: Path, frame: pd.DataFrame,
+                                                      oracle: pd.DataFrame, figure: str) -> None:
+    """No creation dates, no random jitter: redrawing committed figures shows no diff."""
+    def draw(out: Path) -> list[Path]:
+        if figure == "profile":
+            final, _ = summary.final_scores(frame, oracle, data.default_grid("comparison"))
+            return profiles.draw(final, out, reps=200)
+        return {"fig6": fig6, "fig7": fig7}[figure].draw(frame, oracle, out)
+    first, second = draw(tmp_path / "a"), draw(tmp_path / "b")
+    for a, b in zip(sorted(first), sorted(second), strict=True):
+        assert a.read_bytes() == b.read_bytes(), a.name
+        assert b"CreationDate" not in a.read_bytes(), a.name
+
+
 def test_a_missing_run_is_named_in_the_error(tmp_path: Path, frame: pd.DataFrame,
                                              oracle: pd.DataFrame) -> None:
     lacking = _drop(frame, "comparison", "sac", "PushEnv-B", "default", 3)

@@ -63,8 +63,11 @@ def draw(frame: pd.DataFrame, oracle: pd.DataFrame | None, out: str | Path, *,
         if not sub.empty:
             sns.barplot(data=sub, x="variant", y="final_return", order=variants, errorbar="sd",
                         color=colour, alpha=0.75, capsize=0.2, err_kws={"linewidth": 1.2}, ax=ax)
-            sns.stripplot(data=sub, x="variant", y="final_return", order=variants, color="black",
-                          size=3, jitter=0.15, ax=ax)
+            # one fixed offset per seed instead of seaborn's random jitter: redraws are identical
+            run_seeds = sorted(sub["seed"].unique())
+            sns.stripplot(data=sub, x="variant", y="final_return", order=variants, hue="seed",
+                          hue_order=run_seeds, palette=["black"] * len(run_seeds), dodge=True,
+                          jitter=False, size=3, legend=False, ax=ax)
         else:
             ax.text(0.5, 0.5, "no complete runs", ha="center", va="center", transform=ax.transAxes,
                     color="firebrick", backgroundcolor="white")

@@ -33,13 +33,15 @@ def method_label(method: str) -> str:
 
 
 def save(fig: Figure, out: str | Path, name: str, formats: Sequence[str] = FORMATS) -> list[Path]:
-    """Write `fig` as out/name.<fmt> for each format; return the paths."""
+    """Write `fig` as out/name.<fmt> for each format; return the paths. The files carry no
+    creation date, so the same results give byte-identical figures (a redraw shows no diff)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
     for fmt in formats:
         path = out / f"{name}.{fmt}"
-        fig.savefig(path, dpi=DPI)   # the figures use constrained layout: no tight-bbox pass
+        # constrained layout: no tight-bbox pass
+        fig.savefig(path, dpi=DPI, metadata={"CreationDate": None} if fmt == "pdf" else None)
         paths.append(path)
     return paths
 
