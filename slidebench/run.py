@@ -165,6 +165,17 @@ def code_version() -> str:
     return commit + ("-dirty" if dirty else "")
 
 
+def setup_torch(cfg: Mapping[str, Any]) -> None:
+    """Process-wide torch settings of a run: its thread count, its seed, and denormal floats
+    flushed to zero. Adam's moments of parameters whose gradients have gone to zero decay into
+    denormals within about a thousand updates, and CPU arithmetic on denormals is slow: measured
+    in `bench iteration`, one SAC update on the run's own replay took 2.2 ms flushed against
+    2.8-2.9 ms not (values below 1.2e-38 become 0; runs stay deterministic)."""
+    torch.set_num_threads(cfg["threads"])
+    torch.manual_seed(cfg["seed"])
+    torch.set_flush_denormal(True)
+
+
 def run(cfg: Mapping[str, Any]) -> Path:
     """Run (or resume, or skip if complete) one run; returns its directory."""
     budget, path = validate(cfg)
@@ -174,8 +185,7 @@ def run(cfg: Mapping[str, Any]) -> Path:
         print(f"{path}: already complete")
         return path
     atomic_write(path / "config.yaml", OmegaConf.to_yaml(OmegaConf.create(dict(cfg))).encode())
-    torch.set_num_threads(cfg["threads"])
-    torch.manual_seed(cfg["seed"])
+    setup_torch(cfg)
     started = time.time()
     pretrain_only = cfg.get("pretrain_only", False)
     if pretrain_only:   # the loop ends right after the stage boundary (one eval, dropped)

@@ -19,3 +19,6 @@ def test_iteration_benchmark_splits_an_iteration_into_its_parts() -> None:
     # The SAC update happens inside observe, so past the warm-up it costs more than acting.
     assert out["observe_ms"] > out["act_ms"]
     assert 0 < out["env_share"] < 1
+    # the floor (env step and SAC update, each alone) is below the whole iteration
+    assert 0 < out["sac_update_ms"] < out["floor_ms"] < out["ms_per_iteration"]
+    assert out["over_floor"] == pytest.approx(out["ms_per_iteration"] / out["floor_ms"])

@@ -19,12 +19,11 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-import torch
 
 from slidebench.bench.record import compose_run_config
 from slidebench.envs.registry import family_of, make_env
 from slidebench.loop import Budget, Loop
-from slidebench.run import method_factory, validate
+from slidebench.run import method_factory, setup_torch, validate
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -85,11 +84,24 @@ def _env_steps_per_s(task: str, seconds: float) -> float:
     return steps / (time.perf_counter() - start)
 
 
+def _update_ms(method: Any, updates: int = 300) -> float | None:
+    """Milliseconds of one SAC update alone, on batches of the run's own replay (None for a
+    method without a SAC pre-trainer)."""
+    trainer = getattr(method, "pretrainer", None)
+    if trainer is None:
+        return None
+    rng = np.random.default_rng(0)
+    batches = [trainer.replay.sample(trainer.learner.cfg.batch_size, rng) for _ in range(updates)]
+    start = time.perf_counter()
+    for batch in batches:
+        trainer.learner.update(batch)
+    return 1e3 * (time.perf_counter() - start) / updates
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     """Time `--iterations` pre-training iterations after the warm-up; print and return the table."""
     cfg = _config(args)
-    torch.set_num_threads(cfg["threads"])
-    torch.manual_seed(cfg["seed"])
+    setup_torch(cfg)
     warmup = int(cfg["method"]["stage"]["warmup"]) + 200   # past the replay warm-up and compile
     budget = Budget(pretrain_iters=warmup + args.iterations, target_iters=0, eval_every=1,
                     eval_episodes=0, checkpoint_every=10**12)
@@ -116,6 +128,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     loop.run(progress=progress)
     iterations = marks["end_iter"] - marks["start_iter"]
     iters_per_s = iterations / (marks["end"] - marks["start"])
+    update_ms = _update_ms(loop.method)
     env_per_s = _env_steps_per_s(cfg["task"], args.env_seconds)
     part_ms = {name: 1e3 * seconds / iterations for name, seconds in parts.items()}
     part_ms["rest"] = 1e3 / iters_per_s - sum(part_ms.values())
@@ -124,7 +137,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
                "iterations_per_s": iters_per_s, "ms_per_iteration": 1e3 / iters_per_s,
                **{f"{name}_ms": ms for name, ms in part_ms.items()},
                "env_steps_per_s": env_per_s, "env_ms_per_step": 1e3 / env_per_s,
-               "env_share": iters_per_s / env_per_s}
+               "env_share": iters_per_s / env_per_s, "sac_update_ms": update_ms}
+    if update_ms is not None:   # what an iteration cannot go below: its env step and its update
+        results["floor_ms"] = 1e3 / env_per_s + update_ms
+        results["over_floor"] = results["ms_per_iteration"] / results["floor_ms"]
     print(f"{args.method} pre-training on {family_of(cfg['task'])} "
           f"({'compiled' if results['compiled'] else 'eager'}, 1 thread), "
           f"{results['iterations']} timed iterations after {warmup} warm-up:")
@@ -133,4 +149,9 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         print(f"    {label:<40} {part_ms[name]:6.2f} ms")
     print(f"  env step alone        {env_per_s:7.1f} steps/s {1e3 / env_per_s:6.2f} ms "
           f"(random actions; {100 * results['env_share']:.0f}% of an iteration)")
+    if update_ms is not None:
+        floor = results["floor_ms"]
+        print(f"  SAC update alone      {1e3 / update_ms:7.1f} upd/s   {update_ms:6.2f} ms")
+        print(f"  floor: env step + SAC update, each alone: {floor:.2f} ms = at most "
+              f"{1e3 / floor:.0f} it/s; the full iteration is {results['over_floor']:.2f}x it")
     return results
