@@ -190,10 +190,12 @@ class CompiledOrEager:
         self._verified = not compile
         self._grad_mode = torch.enable_grad if grad else torch.no_grad
         self._tracing: AbstractContextManager[Any] = nullcontext()
-        if compile:
+        if compile and grad:
             # trace_autograd_ops lets dynamo put `torch.autograd.grad` inside the graph; entered
             # on every call (6 us) so that a recompile, e.g. for a new batch size, also sees it.
+            # Acting (no grad) takes no gradients and skips it: it runs every env step.
             self._tracing = torch._dynamo.config.patch(trace_autograd_ops=True)
+        if compile:
             _use_repo_inductor_cache()
             # fallback_random: any random op inside the graph draws from ATen's generator, as in
             # eager mode (ours draw noise outside the graph, so this only guards future edits).

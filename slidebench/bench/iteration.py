@@ -111,6 +111,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         raise SystemExit(f"--method {args.method} has no pre-training stage to time")
     timer = _CallTimer(loop.method, tuple(_PARTS))
     marks: dict[str, float] = {}
+    parts: dict[str, float] = {}
     done = 0
 
     def progress(steps: int, _metrics: dict[str, float]) -> None:
@@ -122,8 +123,6 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         if done >= budget.pretrain_iters and "end" not in marks:
             marks["end"], marks["end_iter"] = time.perf_counter(), done
             parts.update(timer.seconds)
-
-    parts: dict[str, float] = {}
 
     loop.run(progress=progress)
     iterations = marks["end_iter"] - marks["start_iter"]
