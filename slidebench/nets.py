@@ -9,7 +9,7 @@ presence mask keep every tensor shape independent of how many objects a task has
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -103,3 +103,27 @@ class ObjectCentricEncoder(nn.Module):
         mean_pool = (per_object * m).sum(-2) / present.clamp(min=1.0)
         max_pool = (per_object * m - (1.0 - m) * 1e4).amax(-2) * (present > 0.5)
         return torch.cat([self.gripper_net(gripper), mean_pool, max_pool], dim=-1)
+
+
+def mlp_on_parts(net: nn.Module, params: Mapping[str, torch.Tensor],
+                 parts: Sequence[torch.Tensor]) -> torch.Tensor:
+    """`net` (an `mlp`) applied to `torch.cat(parts, -1)` with the given parameters.
+
+    The first layer multiplies each part by its own block of columns instead of building the
+    concatenation: no copy of the input, and a part that needs no gradient (a skill one-hot, an
+    action) costs no input gradient in the backward pass.
+    """
+    layers = iter(net.named_children())
+    first, _ = next(layers)
+    weight = params[f"{first}.weight"]
+    out, start = params[f"{first}.bias"], 0
+    for part in parts:
+        width = part.shape[-1]
+        out = out + part @ weight[:, start:start + width].t()
+        start += width
+    for name, layer in layers:
+        if isinstance(layer, nn.Linear):
+            out = nn.functional.linear(out, params[f"{name}.weight"], params[f"{name}.bias"])
+        else:
+            out = layer(out)
+    return out

@@ -34,14 +34,16 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
+from torch._inductor.runtime.cache_dir_utils import default_cache_dir
 from torch.func import functional_call
 
-from slidebench.nets import NetworkConfig, ObjectCentricEncoder, ObsLayout, mlp
+from slidebench.nets import NetworkConfig, ObjectCentricEncoder, ObsLayout, mlp, mlp_on_parts
 
 Tensor = torch.Tensor
 Params = Mapping[str, Mapping[str, Tensor]]
 """Per module of a `ParamVector`, its parameters by name."""
 _INDUCTOR_CACHE = Path(__file__).resolve().parents[1] / ".cache" / "inductor"
+_CACHE_VARIABLE = "TORCHINDUCTOR_CACHE_DIR"
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 
 
@@ -170,8 +172,15 @@ def adam_step(
 
 
 def _use_repo_inductor_cache() -> None:
-    """Keep inductor's compiled kernels in the checkout's .cache/ (notes: not the system tmp)."""
-    os.environ.setdefault("TORCHINDUCTOR_CACHE_DIR", str(_INDUCTOR_CACHE))
+    """Keep inductor's compiled kernels in the checkout's .cache/ (notes: not the system tmp), so
+    that runs on any node sharing the checkout reuse them, unless the user chose a directory.
+
+    Importing torch._dynamo already writes torch's default (under the system tmp) into the
+    variable, so a value equal to that default counts as unset.
+    """
+    current = os.environ.get(_CACHE_VARIABLE)
+    if current is None or os.path.abspath(current) == os.path.abspath(default_cache_dir()):
+        os.environ[_CACHE_VARIABLE] = str(_INDUCTOR_CACHE)
 
 
 class CompiledOrEager:
@@ -286,8 +295,9 @@ def alpha_loss(log_alpha: Tensor, log_prob: Tensor, target_entropy: float) -> Te
     return -(log_alpha * (log_prob + target_entropy)).mean()
 
 
-def _with_skill(features: Tensor, skill_onehot: Tensor | None) -> Tensor:
-    return features if skill_onehot is None else torch.cat([features, skill_onehot], -1)
+def _parts(features: Tensor, skill_onehot: Tensor | None, *rest: Tensor) -> list[Tensor]:
+    """A head's input parts in column order: features, skill one-hot (if any), the rest."""
+    return [features, *([] if skill_onehot is None else [skill_onehot]), *rest]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -460,8 +470,9 @@ class SACLearner:
     def _actor_out(
         self, params: Params, obs: Tensor, onehot: Tensor | None
     ) -> tuple[Tensor, Tensor]:
-        features = _with_skill(self._actor.call("encoder", params, obs), onehot)
-        mean, raw_log_std = self._actor.call("head", params, features).chunk(2, dim=-1)
+        features = self._actor.call("encoder", params, obs)
+        head = mlp_on_parts(self._actor.modules["head"], params["head"], _parts(features, onehot))
+        mean, raw_log_std = head.chunk(2, dim=-1)
         return mean, raw_log_std
 
     def _sample(
@@ -483,8 +494,10 @@ class SACLearner:
         self, params: Params, f1: Tensor, f2: Tensor,
         action: Tensor, onehot: Tensor | None,
     ) -> tuple[Tensor, Tensor]:
-        q1 = self._critics.call("head1", params, torch.cat([_with_skill(f1, onehot), action], -1))
-        q2 = self._critics.call("head2", params, torch.cat([_with_skill(f2, onehot), action], -1))
+        q1 = mlp_on_parts(self._critics.modules["head1"], params["head1"],
+                          _parts(f1, onehot, action))
+        q2 = mlp_on_parts(self._critics.modules["head2"], params["head2"],
+                          _parts(f2, onehot, action))
         return q1.squeeze(-1), q2.squeeze(-1)
 
     def _skill_tensor(self, skills: Sequence[int] | np.ndarray | None, n: int) -> Tensor | None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import io
+import os
 import shutil
 from collections.abc import Callable
 from functools import partial
@@ -259,3 +260,23 @@ def test_compiled_update_and_acting_match_eager() -> None:
         np.testing.assert_allclose(compiled.act_batch(obs, [1], deterministic),
                                    eager.act_batch(obs, [1], deterministic), rtol=0, atol=1e-6)
     assert compiled.compiled
+
+
+def test_compiled_graphs_go_to_the_checkout_cache_unless_the_user_chose_one(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Importing torch._dynamo writes torch's default (the system tmp) into the variable; that
+    value must not keep the kernels out of the checkout's .cache/inductor."""
+    from torch._inductor.runtime.cache_dir_utils import default_cache_dir
+
+    from slidebench import sac
+
+    for preset in (None, default_cache_dir()):
+        if preset is None:
+            monkeypatch.delenv("TORCHINDUCTOR_CACHE_DIR", raising=False)
+        else:
+            monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", preset)
+        sac.CompiledOrEager(lambda x: x, compile=True)
+        assert os.environ["TORCHINDUCTOR_CACHE_DIR"] == str(sac._INDUCTOR_CACHE)
+    monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", "/somewhere/of/my/own")
+    sac.CompiledOrEager(lambda x: x, compile=True)
+    assert os.environ["TORCHINDUCTOR_CACHE_DIR"] == "/somewhere/of/my/own"
