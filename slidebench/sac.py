@@ -176,8 +176,11 @@ def _use_repo_inductor_cache() -> None:
     that runs on any node sharing the checkout reuse them, unless the user chose a directory.
 
     Importing torch._dynamo already writes torch's default (under the system tmp) into the
-    variable, so a value equal to that default counts as unset.
+    variable, so a value equal to that default counts as unset. Outside a checkout (an installed
+    wheel) torch's default stays.
     """
+    if not (_INDUCTOR_CACHE.parents[1] / "pyproject.toml").is_file():
+        return
     current = os.environ.get(_CACHE_VARIABLE)
     if current is None or os.path.abspath(current) == os.path.abspath(default_cache_dir()):
         os.environ[_CACHE_VARIABLE] = str(_INDUCTOR_CACHE)
