@@ -179,6 +179,22 @@ def test_expected_grid_reads_a_sweep_file_and_defaults_otherwise(tmp_path: Path)
     assert len(data.expected_grid("ablation_terms", tmp_path)) == 4 * 5
     with pytest.raises(ValueError, match="unknown sweep"):
         data.default_grid("nope")
+    (tmp_path / "ablation_skills.yaml").write_text(
+        "seeds: [0, 0, 1]\naxes:\n  skills: {K1: [method.n_skills=1]}\n")
+    assert list(data.expected_grid("ablation_skills", tmp_path)["seed"]) == [0, 1]  # one run per seed
+
+
+def test_a_run_with_fewer_evaluations_than_its_sweep_is_named(frame: pd.DataFrame) -> None:
+    """A complete run cut short (or made with a smaller budget) must not lend an early evaluation
+    as its final return."""
+    grid = data.expected_grid("ablation_terms", None)
+    sweep = frame[frame["sweep"] == "ablation_terms"]
+    short = ((sweep["variant"] == "full") & (sweep["seed"] == 2) & (sweep["iteration"] > ITERS[1]))
+    missing = data.check_runs(sweep[~short], grid)
+    assert [(m.name, m.reason) for m in missing] == [
+        ("ablation_terms/slide/PushEnv-A/full/seed2",
+         f"2 evaluations where other runs of the sweep have {len(ITERS)}")]
+    assert data.check_runs(sweep, grid) == []
 
 
 def test_compute_used_sums_status_seconds(tmp_path: Path, frame: pd.DataFrame) -> None:
@@ -313,6 +329,16 @@ def test_claim5_6_rule() -> None:
     assert v == Verdict.INCONCLUSIVE and "tied" in why and all(k in why for k in flat)
 
 
+def test_a_difference_must_be_significant_and_large_enough() -> None:
+    tiny = Interval(2e-17, 1e-17, 3e-17)         # float residue: its CI excludes 0
+    assert report.better(UP) and report.worse(DOWN)
+    assert not report.better(tiny) and not report.worse(Interval(-2e-17, -3e-17, -1e-17))
+    assert not report.better(Interval(0.04, 0.01, 0.07))      # significant, below MIN_EFFECT
+    v, why = report.verdict_beats_all({("A", "sac"): tiny, ("B", "sac"): UP})
+    assert v == Verdict.INCONCLUSIVE and "A vs sac" in why
+    assert report.verdict_terms({"no_inter": tiny}, {})[0] == Verdict.INCONCLUSIVE
+
+
 # --------------------------------------------------------------------------------------------
 # Verdicts end to end on crafted results
 
@@ -346,6 +372,31 @@ def test_indistinguishable_results_are_inconclusive(tmp_path: Path, oracle: pd.D
     assert v[1] == v[4] == v[5] == v[6] == Verdict.INCONCLUSIVE
     assert v[3] == Verdict.REPRODUCED            # DIAYN/DADS equal to HRL: "no better" holds
     assert v[2] == Verdict.NOT_REPRODUCED        # SAC competitive on the multi-mode targets too
+
+
+def test_results_where_nothing_learned_make_every_claim_inconclusive(tmp_path: Path,
+                                                                     oracle: pd.DataFrame) -> None:
+    """At the floor the rules alone would still call claims 2 and 3 (every gap is 0); the report
+    must not: nothing learned, so nothing about the paper's orderings was tested."""
+    zero = synthetic.synthetic_frame(iterations=ITERS, method_levels=dict.fromkeys(data.METHODS, 0.0),
+                                     sac_single_mode=0.0, noise=0.0,
+                                     variant_levels=dict.fromkeys(synthetic.PAPER_LIKE_VARIANTS, 0.0))
+    final, _ = summary.final_scores(zero, oracle, pd.concat(
+        [data.expected_grid(s, None) for s in data.SWEEPS], ignore_index=True))
+    claims = report.assess(final, **REPS)
+    assert {c.verdict for c in claims} == {Verdict.INCONCLUSIVE}
+    by_number = {c.number: c.why for c in claims}
+    assert "nothing has learned (the rule alone would say reproduced" in by_number[3]
+    assert "the rule alone would say not reproduced" in by_number[2]
+
+
+def test_a_claim_resting_on_part_of_its_targets_is_inconclusive(tmp_path: Path, frame: pd.DataFrame,
+                                                                oracle: pd.DataFrame) -> None:
+    two = frame[(frame["sweep"] != "comparison") | frame["task"].isin(["PushEnv-A", "PushEnv-B"])]
+    with pytest.warns(UserWarning, match="comparison"):
+        v = _verdicts(two, oracle, tmp_path)
+    assert v[1] == v[2] == v[3] == Verdict.INCONCLUSIVE
+    assert v[4] == v[5] == v[6] == Verdict.REPRODUCED
 
 
 def test_absent_sweeps_make_their_claims_inconclusive(tmp_path: Path, frame: pd.DataFrame,

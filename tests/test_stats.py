@@ -63,6 +63,8 @@ def test_probability_of_improvement_hand_values() -> None:
     assert stats.probability_of_improvement(x, x) == 0.5
     assert stats.probability_of_improvement(np.array([[1.0], [3.0]]), np.array([[2.0]])) == 0.5
     assert stats.probability_of_improvement(np.array([[1.0], [2.0]]), np.array([[2.0]])) == 0.25  # a tie
+    # a return that is zero up to float rounding ties with an exact zero
+    assert stats.probability_of_improvement(np.array([[2.8e-17], [0.0]]), np.array([[0.0]])) == 0.5
     # averaged over tasks: task 1 certain, task 2 impossible
     two = stats.probability_of_improvement(np.array([[5.0, 0.0]]), np.array([[1.0, 9.0]]))
     assert two == pytest.approx(0.5)

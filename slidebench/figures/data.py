@@ -171,7 +171,8 @@ def expected_grid(sweep: str, sweeps_dir: str | Path | None = "sweeps") -> pd.Da
               for k, v in axes.items()}
     rows = [(sweep, m, t, v, int(s)) for m in values["method"] for t in values["task"]
             for v in values["variant"] for s in values["seed"]]
-    return pd.DataFrame(rows, columns=list(RUN_KEYS))
+    # a value listed twice (seeds: [0, 0, 1]) names one run, not two that would each be counted
+    return pd.DataFrame(list(dict.fromkeys(rows)), columns=list(RUN_KEYS))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -188,9 +189,15 @@ def run_table(frame: pd.DataFrame) -> pd.DataFrame:
 
 
 def check_runs(frame: pd.DataFrame, expected: pd.DataFrame) -> list[MissingRun]:
-    """Every expected run the frame lacks, holds unfinished (status other than complete) or holds
-    without a single evaluation, in the expected grid's order."""
+    """Every expected run the frame lacks, holds unfinished (status other than complete), holds
+    without a single evaluation, or holds with fewer evaluations than the most any complete run
+    of its sweep has (a run cut short, or made with a smaller budget than its sweep's, whose
+    "final" return would come from earlier in training), in the expected grid's order."""
     present = {tuple(r[:5]): (r[5], r[6]) for r in run_table(frame).itertuples(index=False)}
+    most: dict[str, int] = {}
+    for (sweep, *_), (state, count) in present.items():
+        if state == "complete":
+            most[sweep] = max(most.get(sweep, 0), int(count))
     missing = []
     for run in expected[list(RUN_KEYS)].itertuples(index=False):
         key = (run.sweep, run.method, run.task, run.variant, int(run.seed))
@@ -201,6 +208,8 @@ def check_runs(frame: pd.DataFrame, expected: pd.DataFrame) -> list[MissingRun]:
             reason = f"status {found[0]!r}"
         elif found[1] == 0:
             reason = "no evaluations"
+        elif found[1] < most[run.sweep]:
+            reason = f"{found[1]} evaluations where other runs of the sweep have {most[run.sweep]}"
         else:
             continue
         missing.append(MissingRun(*key, reason=reason))
@@ -221,6 +230,7 @@ def complete_runs(frame: pd.DataFrame, expected: pd.DataFrame, *, allow_missing:
         warnings.warn(str(MissingRunsError(missing, root)).split("\n(")[0], stacklevel=2)
     keys = expected[list(RUN_KEYS)].copy()
     keys["seed"] = keys["seed"].astype(int)
+    keys = keys.drop_duplicates()
     rows = frame.copy()
     rows["seed"] = rows["seed"].astype(int)
     rows = rows.merge(keys, on=list(RUN_KEYS), how="inner")

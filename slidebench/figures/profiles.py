@@ -22,13 +22,15 @@ NAME = "profile"
 
 
 def draw(final: pd.DataFrame, out: str | Path, *, reps: int = 2000, seed: int = stats.SEED) -> list[Path]:
-    """The profile figure from per-run normalised final returns (summary.final_scores); the paths."""
+    """The profile figure from per-run normalised final returns (summary.final_scores); the paths.
+    `reps` resamples bound the profile's bands (rliable uses 2k for profiles); the IQM and mean
+    panel uses the report's `stats.REPS`, so its numbers are REPORT.md's."""
     comp = final[final["sweep"] == COMPARISON]
     methods = [m for m in data.METHODS if m in set(comp["method"])]
     methods += [m for m in dict.fromkeys(comp["method"]) if m not in methods]
     scores = stats.score_matrices(comp, by="method", keys=methods)
     profile = stats.performance_profile(scores, stats.profile_taus(scores), reps=reps, seed=seed)
-    agg = stats.aggregates(scores, reps=reps, seed=seed)
+    agg = stats.aggregates(scores, seed=seed)   # the report's resample count, so the numbers agree
     colours = palette()
     fig = Figure(figsize=(11, 3.8), layout="constrained")
     left, right = fig.subplots(1, 2, width_ratios=[1.4, 1])

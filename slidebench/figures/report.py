@@ -5,7 +5,12 @@
 Every claim gets a plain verdict, "reproduced", "not reproduced" or "inconclusive", from an
 explicit rule over 95% stratified bootstrap CIs of oracle-normalised final returns (stats.py). A
 difference "D = A - B" below is the difference of task-averaged means with its CI; "D > 0" means the
-whole CI lies above 0, "D < 0" the whole CI below. The rules (pure functions, tested):
+whole CI lies above 0 and D is at least MIN_EFFECT (0.05 of the oracle's return), "D < 0" the
+mirror image: a difference must be both significant and large enough to matter. Before any rule, a
+claim whose sweep has no run reaching LEARNED (0.1) of the oracle's return is inconclusive: its
+methods are compared at the floor, where nothing has learned (the report still shows what the rule
+alone would say). A claim that would be reproduced with some of its targets or variants lacking
+results is inconclusive too. The rules (pure functions, tested):
 
 1. SLIDE beats every baseline on every target. D = SLIDE - baseline per (target, baseline).
    Reproduced if D > 0 for every pair; not reproduced if D < 0 for any pair; else inconclusive.
@@ -52,6 +57,10 @@ from slidebench.figures.stats import Interval
 
 COMPETITIVE_GAP = 0.25
 EQUIVALENCE_MARGIN = 0.1
+MIN_EFFECT = 0.05
+"""The smallest difference (a fraction of the oracle's return) that counts as one: our choice,
+half the equivalence margin; below it a CI that excludes 0 is precision, not an effect (with runs
+stuck at 0, float residues of 1e-17 give CIs that exclude 0)."""
 LEARNED = 0.1
 """A run has learned something when its final return reaches this fraction of the oracle's."""
 SINGLE_MODE = ("PushEnv-B", "TidyEnv-B")
@@ -90,19 +99,30 @@ def _names(keys: Collection[Any]) -> str:
     return ", ".join(" vs ".join(k) if isinstance(k, tuple) else str(k) for k in keys)
 
 
+def better(iv: Interval, min_effect: float = MIN_EFFECT) -> bool:
+    """"D > 0": the CI lies above 0 and the difference is at least `min_effect`."""
+    return iv.above(0) and iv.point >= min_effect
+
+
+def worse(iv: Interval, min_effect: float = MIN_EFFECT) -> bool:
+    """"D < 0": the CI lies below 0 and the difference is at most -`min_effect`."""
+    return iv.below(0) and iv.point <= -min_effect
+
+
 def verdict_beats_all(diffs: Mapping[Any, Interval]) -> tuple[Verdict, str]:
     """Claim 1: `diffs[(target, baseline)]` = SLIDE - baseline."""
     if not diffs:
         return Verdict.INCONCLUSIVE, "no comparisons available"
-    worse = [k for k, iv in diffs.items() if iv.below(0)]
-    better = [k for k, iv in diffs.items() if iv.above(0)]
-    if worse:
-        return Verdict.NOT_REPRODUCED, f"a baseline is significantly better in: {_names(worse)}"
-    if len(better) == len(diffs):
+    lost = [k for k, iv in diffs.items() if worse(iv)]
+    won = [k for k, iv in diffs.items() if better(iv)]
+    if lost:
+        return Verdict.NOT_REPRODUCED, f"a baseline is significantly better in: {_names(lost)}"
+    if len(won) == len(diffs):
         return Verdict.REPRODUCED, f"SLIDE is significantly better in all {len(diffs)} pairs"
-    unclear = [k for k in diffs if k not in better]
-    return Verdict.INCONCLUSIVE, (f"SLIDE is significantly better in {len(better)} of {len(diffs)} pairs; "
-                                  f"the CI includes 0 in: {_names(unclear)}")
+    unclear = [k for k in diffs if k not in won]
+    return Verdict.INCONCLUSIVE, (f"SLIDE is significantly better in {len(won)} of {len(diffs)} pairs; "
+                                  f"the CI includes 0, or the gap is below {MIN_EFFECT:g}, in: "
+                                  f"{_names(unclear)}")
 
 
 def verdict_sac_single_mode(gaps: Mapping[str, Interval], single_mode: Collection[str] = SINGLE_MODE,
@@ -143,8 +163,8 @@ def verdict_terms(costs: Mapping[str, Interval], excess: Mapping[str, Interval])
     """Claim 4: `costs[v]` = full - v per ablated variant; `excess[v]` = v - no_intra for the others."""
     if not costs:
         return Verdict.INCONCLUSIVE, "no ablations available"
-    helps = [k for k, iv in costs.items() if iv.below(0)]
-    bigger = [k for k, iv in excess.items() if iv.below(0)]
+    helps = [k for k, iv in costs.items() if worse(iv)]
+    bigger = [k for k, iv in excess.items() if worse(iv)]
     if helps or bigger:
         parts = []
         if helps:
@@ -152,11 +172,12 @@ def verdict_terms(costs: Mapping[str, Interval], excess: Mapping[str, Interval])
         if bigger:
             parts.append(f"costs significantly more than removing intra-skill diversity: {_names(bigger)}")
         return Verdict.NOT_REPRODUCED, "; ".join(parts)
-    if all(iv.above(0) for iv in costs.values()) and excess and all(iv.above(0) for iv in excess.values()):
+    if all(better(iv) for iv in costs.values()) and excess and all(better(iv) for iv in excess.values()):
         return Verdict.REPRODUCED, "every removal costs return, removing intra-skill diversity the most"
-    unclear = [k for k, iv in costs.items() if not iv.above(0)] + \
-              [f"intra vs {k}" for k, iv in excess.items() if not iv.above(0)]
-    return Verdict.INCONCLUSIVE, f"the CI includes 0 for: {_names(unclear)}"
+    unclear = [k for k, iv in costs.items() if not better(iv)] + \
+              [f"intra vs {k}" for k, iv in excess.items() if not better(iv)]
+    return Verdict.INCONCLUSIVE, (f"the CI includes 0, or the difference is below {MIN_EFFECT:g}, "
+                                  f"for: {_names(unclear)}")
 
 
 def verdict_optimum(means: Mapping[str, float], vs_paper: Mapping[str, Interval], paper: str,
@@ -166,20 +187,21 @@ def verdict_optimum(means: Mapping[str, float], vs_paper: Mapping[str, Interval]
     if paper not in finite or len(finite) < 2:
         return Verdict.INCONCLUSIVE, "too few variants with results"
     close = {paper, *near}
-    far_better = [v for v, iv in vs_paper.items() if v not in close and iv.below(0)]
+    far_better = [v for v, iv in vs_paper.items() if v not in close and worse(iv)]
     if far_better:
         return Verdict.NOT_REPRODUCED, f"significantly better than {paper}: {_names(far_better)}"
     top = max(finite.values())
-    tied = [k for k, v in finite.items() if v == top]
+    tied = [k for k, v in finite.items() if top - v <= stats.TIE_TOLERANCE]
     best = (f"best mean at {tied[0]}" if len(tied) == 1 else
             f"best mean tied ({top:.2f}) between {_names(tied)}")
-    ends_worse = [e for e in edges if e in vs_paper and vs_paper[e].above(0)]
+    ends_worse = [e for e in edges if e in vs_paper and better(vs_paper[e])]
     if set(tied) <= close and len(ends_worse) == len(edges):
         return Verdict.REPRODUCED, f"{best}; {paper} significantly beats both ends ({_names(edges)})"
     parts = [best]
     if len(ends_worse) < len(edges):
         unclear = [e for e in edges if e not in ends_worse]
-        parts.append(f"{paper} is not significantly better than {_names(unclear)}")
+        parts.append(f"{paper} is not significantly better (by {MIN_EFFECT:g} or more) than "
+                     f"{_names(unclear)}")
     return Verdict.INCONCLUSIVE, "; ".join(parts)
 
 
@@ -215,6 +237,26 @@ def _inconclusive(number: int, statement: str, why: str) -> Claim:
     return Claim(number, statement, Verdict.INCONCLUSIVE, why)
 
 
+def _unless_lacking(verdict: Verdict, why: str, lacking: bool, what: str) -> tuple[Verdict, str]:
+    """A "reproduced" that rests on only part of the claim's targets or variants is inconclusive."""
+    if lacking and verdict == Verdict.REPRODUCED:
+        return Verdict.INCONCLUSIVE, f"{why}, but {what}"
+    return verdict, why
+
+
+def gate_on_learning(claim: Claim, final: pd.DataFrame, sweep: str,
+                     threshold: float = LEARNED) -> Claim:
+    """The claim, inconclusive when no run of `sweep` reaches `threshold` of the oracle's return:
+    an ordering of methods that all sit at the floor says nothing about the paper's claim, whatever
+    the rule makes of it (the why keeps what the rule alone said)."""
+    scores = final.loc[final["sweep"] == sweep, "normalised_return"].to_numpy(dtype=float)
+    if scores.size == 0 or claim.verdict == Verdict.INCONCLUSIVE or (scores >= threshold).any():
+        return claim
+    return dataclasses.replace(claim, verdict=Verdict.INCONCLUSIVE, why=(
+        f"no run of the {sweep} sweep reaches {threshold:g} of the oracle's return, so this compares "
+        f"methods where nothing has learned (the rule alone would say {claim.verdict}: {claim.why})"))
+
+
 def claim_comparison(final: pd.DataFrame, **kw: Any) -> list[Claim]:
     """Claims 1-3 from the comparison sweep's per-run normalised final returns."""
     s1 = "SLIDE beats every baseline on every target."
@@ -227,16 +269,16 @@ def claim_comparison(final: pd.DataFrame, **kw: Any) -> list[Claim]:
     per_task = {(m, t): _matrix(final, COMPARISON, "method", m, [t]) for m in data.METHODS for t in tasks}
     diffs = {(t, b): stats.difference_interval(per_task["slide", t], per_task[b, t], **kw)
              for t in tasks for b in BASELINES if _has(per_task["slide", t]) and _has(per_task[b, t])}
-    v1, why1 = verdict_beats_all(diffs)
-    if len(diffs) < len(tasks) * len(BASELINES) and v1 == Verdict.REPRODUCED:
-        v1, why1 = Verdict.INCONCLUSIVE, why1 + ", but some (target, method) pairs have no results"
+    v1, why1 = _unless_lacking(*verdict_beats_all(diffs), len(diffs) < len(TARGETS) * len(BASELINES),
+                               "some (target, method) pairs have no results")
     rows1 = [[t, *[_fmt(diffs[t, b]) if (t, b) in diffs else "—" for b in BASELINES]] for t in tasks]
     ev1 = ("SLIDE − baseline, oracle-normalised final return, mean difference [95% CI]:\n\n"
            + _table(["target", *[method_label(b) for b in BASELINES]], rows1))
     claims = [Claim(1, s1, v1, why1, ev1)]
 
     gaps = {t: diffs[t, "sac"] for t in tasks if (t, "sac") in diffs}
-    v2, why2 = verdict_sac_single_mode(gaps)
+    v2, why2 = _unless_lacking(*verdict_sac_single_mode(gaps), len(gaps) < len(TARGETS),
+                               "some targets have no SLIDE or SAC results")
     rows2 = [[t, "single-mode" if t in SINGLE_MODE else "multi-mode", _fmt(iv),
               "competitive" if iv.below(COMPETITIVE_GAP) else
               "not competitive" if iv.above(COMPETITIVE_GAP) else "unclear"] for t, iv in gaps.items()]
@@ -250,7 +292,8 @@ def claim_comparison(final: pd.DataFrame, **kw: Any) -> list[Claim]:
         x = _matrix(final, COMPARISON, "method", m, tasks)
         if _has(x) and _has(hrl) and np.isfinite(x).any(axis=0).all() and np.isfinite(hrl).any(axis=0).all():
             diffs3[method_label(m)] = stats.difference_interval(x, hrl, **kw)
-    v3, why3 = verdict_no_better(diffs3) if len(diffs3) == 2 else \
+    v3, why3 = _unless_lacking(*verdict_no_better(diffs3), len(tasks) < len(TARGETS),
+                               "some targets have no results") if len(diffs3) == 2 else \
         (Verdict.INCONCLUSIVE, "DIAYN, DADS or HRL lack results on some target")
     rows3 = [[k, _fmt(iv)] for k, iv in diffs3.items()]
     ev3 = (f"X − HRL over all {len(tasks)} targets [95% CI]; the claim holds if below "
@@ -272,9 +315,9 @@ def claim_terms(final: pd.DataFrame, **kw: Any) -> Claim:
     costs = {v: stats.difference_interval(mats[TERMS_FULL], mats[v], **kw) for v in ablated}
     excess = ({v: stats.difference_interval(mats[v], mats[TERMS_INTRA], **kw)
                for v in ablated if v != TERMS_INTRA} if TERMS_INTRA in ablated else {})
-    verdict, why = verdict_terms(costs, excess)
-    if len(ablated) < len(ABLATIONS[sweep]) - 1 and verdict == Verdict.REPRODUCED:
-        verdict, why = Verdict.INCONCLUSIVE, why + ", but some variants have no results"
+    verdict, why = _unless_lacking(*verdict_terms(costs, excess),
+                                   len(ablated) < len(ABLATIONS[sweep]) - 1,
+                                   "some variants have no results")
     rows = [[v, _fmt(costs[v]), _fmt(excess[v]) if v in excess else "—"] for v in ablated]
     evidence = ("Normalised final return on PushEnv-A; cost = full − variant, excess = variant − "
                 "no_intra_skill_diversity [95% CI]:\n\n" + _table(["variant", "cost", "excess"], rows))
@@ -294,7 +337,8 @@ def claim_optimum(final: pd.DataFrame, number: int, sweep: str, paper: str, what
     edges = [grid[0], grid[-1]]
     vs_paper = {v: stats.difference_interval(mats[paper], m, **kw) for v, m in mats.items()
                 if v != paper and _has(m)}
-    verdict, why = verdict_optimum(means, vs_paper, paper, near, edges)
+    verdict, why = _unless_lacking(*verdict_optimum(means, vs_paper, paper, near, edges),
+                                   len(vs_paper) < len(grid) - 1, "some variants have no results")
     rows = [[v, f"{means[v]:.3f}" if np.isfinite(means[v]) else "—",
              _fmt(vs_paper[v]) if v in vs_paper else ("(paper)" if v == paper else "—")] for v in grid]
     evidence = (f"Normalised final return on PushEnv-A per variant; {paper} − variant [95% CI]:\n\n"
@@ -304,9 +348,11 @@ def claim_optimum(final: pd.DataFrame, number: int, sweep: str, paper: str, what
 
 def assess(final: pd.DataFrame, **kw: Any) -> list[Claim]:
     """All six claims from per-run normalised final returns (summary.final_scores)."""
-    return [*claim_comparison(final, **kw), claim_terms(final, **kw),
-            claim_optimum(final, 5, "ablation_skills", "K64", "number of skills", **kw),
-            claim_optimum(final, 6, "ablation_entropy", "H3", "target intra-skill entropy H̄", **kw)]
+    claims = [*claim_comparison(final, **kw), claim_terms(final, **kw),
+              claim_optimum(final, 5, "ablation_skills", "K64", "number of skills", **kw),
+              claim_optimum(final, 6, "ablation_entropy", "H3", "target intra-skill entropy H̄", **kw)]
+    sweeps = [COMPARISON] * 3 + list(ABLATIONS)
+    return [gate_on_learning(c, final, sweep) for c, sweep in zip(claims, sweeps, strict=True)]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -369,9 +415,9 @@ def learning_section(final: pd.DataFrame, threshold: float = LEARNED) -> str:
     head = (f"A run counts as having learned when its final return reaches {threshold:g} of the "
             f"oracle's. {learned} of {len(final)} complete runs do.")
     if learned == 0:
-        head += (" Nothing has learned at this scale, so no claim can be tested here: the verdicts "
-                 "below are inconclusive because every method sits at the same floor, not because "
-                 "the methods tie at a useful level.")
+        head += (" Nothing has learned at this scale, so no claim can be tested here: every verdict "
+                 "is inconclusive because every method sits at the same floor, not because the "
+                 "methods tie at a useful level (each claim's why says what its rule alone would say).")
     return head + "\n\n" + _table(["sweep", "method", "runs learned", "best normalised", "mean normalised"],
                                    rows)
 
@@ -475,8 +521,8 @@ def render(claims: Sequence[Claim], *, tables: dict[str, pd.DataFrame] | None, c
             "scripted oracle's mean return on the same target.",
             f"- CIs: 95% percentile stratified bootstrap ({stats.REPS:,} resamples, seed {stats.SEED}; "
             "scipy.stats.bootstrap, one sample per task and method).",
-            f"- Thresholds: competitive gap {COMPETITIVE_GAP:g}, equivalence margin {EQUIVALENCE_MARGIN:g} "
-            "(fractions of the oracle's return).", ""]
+            f"- Thresholds: competitive gap {COMPETITIVE_GAP:g}, equivalence margin {EQUIVALENCE_MARGIN:g}, "
+            f"smallest effect {MIN_EFFECT:g}, learned {LEARNED:g} (fractions of the oracle's return).", ""]
     out += [line for line in _rules_from_docstring()]
     return "\n".join(out).rstrip() + "\n"
 

@@ -6,9 +6,10 @@ run is missing, so a task may hold fewer runs than another).
 
 - Final return of a run: the mean `average_return` of its last `LAST_K = 3` evaluations. One
   evaluation is noisy (the paper evaluates 50 episodes, our mini scale 10); three consecutive ones
-  cover the last 2k of 20k target iterations at `mini` and the last 20k of 800k at the paper's
-  scale, so the number is still "at convergence" in the paper's sense while a single lucky or
-  unlucky evaluation moves it by a third as much.
+  cover the last 20k of 800k target iterations at the paper's scale, so the number is still "at
+  convergence" in the paper's sense while a single lucky or unlucky evaluation moves it by a third
+  as much. At `mini` (5k target iterations, evaluated every 1k) they are the evaluations at 3k, 4k
+  and 5k: the second half of training, not its converged end.
 - Oracle-normalised return: final return / the scripted oracle's mean return on the same target
   (results/oracle.csv), so 1 means "as good as the oracle" and tasks of different reward scales
   can be aggregated.
@@ -17,7 +18,8 @@ run is missing, so a task may hold fewer runs than another).
   (rliable's `aggregate_mean`).
 - Probability of improvement P(X > Y): per task, the share of (run of X, run of Y) pairs where X
   scores higher, ties counting one half (the Mann-Whitney U statistic over n*m, rliable's
-  definition), averaged over tasks.
+  definition), averaged over tasks. Scores closer than `TIE_TOLERANCE` tie: a return that is zero
+  up to float rounding (sums of rewards leave residues of 1e-17) must not beat an exact zero.
 - Performance profile: per threshold tau, the fraction of runs whose score exceeds tau (averaged
   over tasks, so each task weighs the same when runs are missing).
 - 95% confidence intervals: percentile stratified bootstrap, runs resampled with replacement
@@ -52,6 +54,8 @@ LAST_K = 3
 REPS = 10_000          # bootstrap resamples (rliable uses 50k for intervals, 2k for profiles)
 CONFIDENCE = 0.95
 SEED = 0
+TIE_TOLERANCE = 1e-9
+"""Normalised scores closer than this are equal (float residues are not differences)."""
 
 ScoreDict = Mapping[str, np.ndarray]
 
@@ -151,8 +155,9 @@ def _mean(*cols: np.ndarray, axis: int = -1) -> np.ndarray:
 def _poi(n_tasks: int) -> Callable[..., np.ndarray]:
     def statistic(*cols: np.ndarray, axis: int = -1) -> np.ndarray:
         xs, ys = cols[:n_tasks], cols[n_tasks:]
-        per_task = [((x[..., :, None] > y[..., None, :]) + 0.5 * (x[..., :, None] == y[..., None, :]))
-                    .mean(axis=(-1, -2)) for x, y in zip(xs, ys, strict=True)]
+        gaps = [x[..., :, None] - y[..., None, :] for x, y in zip(xs, ys, strict=True)]
+        per_task = [((gap > TIE_TOLERANCE) + 0.5 * (np.abs(gap) <= TIE_TOLERANCE)).mean(axis=(-1, -2))
+                    for gap in gaps]
         return np.mean(per_task, axis=0)
     return statistic
 
@@ -258,7 +263,8 @@ def improvement_table(scores: ScoreDict, ours: str, **kw: Any) -> pd.DataFrame:
 
 
 def profile_taus(scores: ScoreDict, points: int = 101) -> np.ndarray:
-    """A threshold grid for performance profiles: from min(0, lowest score) to the highest score."""
+    """A threshold grid for performance profiles: from min(0, lowest score) to max(1, highest
+    score), so the oracle's level (1) is always on the axis."""
     finite = np.concatenate([m[np.isfinite(m)] for m in scores.values()] or [np.zeros(0)])
     if finite.size == 0:
         return np.linspace(0.0, 1.0, points)
