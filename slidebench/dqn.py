@@ -141,12 +141,13 @@ class DQNLearner:
         """Epsilon-greedy skill index for one observation.
 
         `epsilon=None` follows the configured schedule and advances it by one step (training);
-        pass a number, e.g. 0.0 for greedy evaluation, to leave the schedule alone.
+        pass a number, e.g. 0.0 for greedy evaluation, to leave the schedule alone. Greedy acting
+        draws nothing from `rng`, so evaluation leaves the training streams where they were.
         """
         if epsilon is None:
             epsilon = self.epsilon
             self.act_steps += 1
-        if rng.random() < epsilon:
+        if epsilon > 0.0 and rng.random() < epsilon:
             return int(rng.integers(self.n_actions))
         return int(np.argmax(self.q_values(obs_flat)))
 

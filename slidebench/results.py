@@ -16,11 +16,13 @@ import contextlib
 import fcntl
 import json
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
+import yaml
 
 RESULT_COLUMNS = ("sweep", "method", "task", "variant", "seed", "iteration", "average_return",
                   "std_return", "episodes", "status")
@@ -38,6 +40,34 @@ class RunKey:
     task: str
     variant: str
     seed: int
+
+
+NOT_IDENTITY = ("run_dir", "results_dir", "pretrained", "progress")
+"""Config keys that say where a run lives or how it reports, not what it computes."""
+NOT_IDENTITY_PREFIX = "record"
+
+
+def _flatten(tree: Mapping[str, Any], prefix: str = "") -> Iterator[tuple[str, Any]]:
+    for key, value in tree.items():
+        if isinstance(value, Mapping):
+            yield from _flatten(value, f"{prefix}{key}.")
+        else:
+            yield f"{prefix}{key}", value
+
+
+def config_differences(path: Path, cfg: Mapping[str, Any]) -> list[str]:
+    """How the config stored in run directory `path` differs from `cfg` on every key that makes a
+    run what it is ("key: X on disk, Y now"); empty when they agree or nothing is stored yet. A run
+    directory holds one config: resuming, or calling it complete, under another would mix them."""
+    stored_path = path / "config.yaml"
+    if not stored_path.is_file():
+        return []
+    stored = dict(_flatten(yaml.safe_load(stored_path.read_text()) or {}))
+    planned = dict(_flatten(cfg))
+    keys = sorted(k for k in set(stored) | set(planned)
+                  if k not in NOT_IDENTITY and not k.startswith(NOT_IDENTITY_PREFIX))
+    return [f"{k}: {stored.get(k, '<unset>')!r} on disk, {planned.get(k, '<unset>')!r} now"
+            for k in keys if stored.get(k, "<unset>") != planned.get(k, "<unset>")]
 
 
 def is_complete(path: Path, needs_skills: bool = False) -> bool:

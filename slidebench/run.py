@@ -4,11 +4,13 @@ The run directory holds everything the run wrote and nothing is written outside 
   config.yaml     the resolved config
   eval.csv        iteration, average_return, std_return, episodes (target-stage evaluations)
   metrics.jsonl   training metrics, one JSON object per training episode
-  skills.pt       the pre-training artifact (reusable with `pretrained=PATH`)
+  skills.pt       the pre-training artifact, the skills before any finetuning (reusable with
+                  `pretrained=PATH`; a run that started from `pretrained` skills writes none)
   checkpoint.pt   networks, optimisers, replay, RNG states and loop counters (resume exactly)
   recordings/     MCAP trajectories: evaluation rounds and pre-training samples (slidebench/record)
   status.json     written last: {"state": "complete", "code": <git commit>, ...}
-A complete run is not repeated; a partial one resumes from its checkpoint.
+A complete run is not repeated; a partial one resumes from its checkpoint. Either only under the
+config it was made with: another config for the same run directory is an error naming the keys.
 `pretrain_only=true` stops after pre-training (skills.pt written, no eval rows): a sweep's shared
 pre-training job, whose skills.pt every target run of that family and seed loads with `pretrained`.
 """
@@ -23,7 +25,7 @@ import subprocess
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import hydra
 import numpy as np
@@ -36,6 +38,7 @@ from slidebench import methods, results
 from slidebench.config import build
 from slidebench.envs.registry import env_names, family_of
 from slidebench.envs.spec import targets
+from slidebench.envs.tabletop import EPISODE_STEPS
 from slidebench.loop import Budget, Loop
 from slidebench.methods.protocol import EnvInfo, Method
 from slidebench.record import recorder_from_config
@@ -46,11 +49,16 @@ TOP_LEVEL = {"method", "budget", "task", "seed", "device", "compile", "threads",
              "record_eval_episodes"}
 
 
-def atomic_write(path: Path, data: bytes) -> None:
-    """Write a file so that a crash leaves either the old or the new content, never half."""
+def atomic_write(path: Path, data: bytes | Callable[[BinaryIO], object]) -> None:
+    """Write a file so that a crash, even of the machine, leaves either the old or the new content,
+    never half: `data` is the bytes, or a function that writes them to the open file (e.g. a
+    `torch.save`, so a large checkpoint is not held twice in memory)."""
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "wb") as f:
-        f.write(data)
+        if isinstance(data, bytes):
+            f.write(data)
+        else:
+            data(f)
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
@@ -80,6 +88,9 @@ def validate(cfg: Mapping[str, Any]) -> tuple[Budget, Path]:
     for field, value in vars(budget).items():
         if value < (1 if field != "pretrain_iters" else 0):
             raise ValueError(f"budget.{field}: got {value}, expected a positive integer")
+    if budget.eval_every < EPISODE_STEPS:   # rounds run at episode ends: one per episode at most
+        raise ValueError(f"budget.eval_every: got {budget.eval_every}, expected at least "
+                         f"{EPISODE_STEPS} (one episode; evaluations run between episodes)")
     constructor = methods.get(cfg["method"]["name"])
     if cfg["pretrained"] is not None and not Path(cfg["pretrained"]).is_file():
         raise ValueError(f"pretrained: no file at {cfg['pretrained']!r}")
@@ -179,6 +190,12 @@ def setup_torch(cfg: Mapping[str, Any]) -> None:
 def run(cfg: Mapping[str, Any]) -> Path:
     """Run (or resume, or skip if complete) one run; returns its directory."""
     budget, path = validate(cfg)
+    conflicts = results.config_differences(path, cfg)
+    if conflicts:
+        more = f" (and {len(conflicts) - 3} more)" if len(conflicts) > 3 else ""
+        raise ValueError(f"run_dir: {path} holds a run made with a different config: "
+                         f"{'; '.join(conflicts[:3])}{more}. Use another run_dir=PATH, or delete "
+                         "that directory to redo it")
     recorder = recorder_from_config(path, cfg, family_of(cfg["task"]), budget.pretrain_iters)
     rundir = RunDir(path)
     if results.is_complete(path, needs_skills=bool(cfg.get("pretrain_only", False))):
@@ -207,17 +224,17 @@ def run(cfg: Mapping[str, Any]) -> Path:
                                                   **metrics}) + "\n")
 
     def on_checkpoint() -> None:
-        if loop.state.phase == "target" and not rundir.skills.is_file() and loop.method.pretrains:
-            tmp = rundir.skills.with_name("skills.pt.tmp")   # whole or absent: other runs load it
-            torch.save(loop.method.skills_state_dict(), tmp)
-            os.replace(tmp, rundir.skills)
+        # The skills as pre-training left them, taken at the stage boundary; a run that loaded
+        # `pretrained` skills has none of its own (later ones are finetuned on the target).
+        if (loop.state.phase == "target" and loop.method.pretrains and cfg["pretrained"] is None
+                and not rundir.skills.is_file()):
+            skills = loop.method.skills_state_dict()
+            atomic_write(rundir.skills, lambda f: torch.save(skills, f))
         state = {"method": loop.method.state_dict(), "loop": loop.rng_state(),
                  "torch_rng": torch.get_rng_state(),
                  "rows": {"eval": rundir.rows(rundir.eval_csv),
                           "metrics": rundir.rows(rundir.metrics)}}
-        tmp = rundir.checkpoint.with_name("checkpoint.pt.tmp")
-        torch.save(state, tmp)
-        os.replace(tmp, rundir.checkpoint)
+        atomic_write(rundir.checkpoint, lambda f: torch.save(state, f))
 
     loop = Loop(method_factory(cfg), cfg["task"], cfg["seed"], budget, on_eval, on_metrics,
                 on_checkpoint, observers=[recorder] if recorder is not None else [])

@@ -40,19 +40,62 @@ def test_slide_run_writes_the_run_directory(tmp_path: Path, run_config, task: st
     assert phases == {"pretrain", "target"}
 
 
-def test_same_seed_same_curve_and_resume_matches(tmp_path: Path, run_config) -> None:
+class _Crash(Exception):
+    pass
+
+
+def test_same_seed_same_curve_and_resume_matches(tmp_path: Path, run_config,
+                                                 monkeypatch: pytest.MonkeyPatch) -> None:
     first = run(run_config(f"run_dir={tmp_path / 'a'}", *TINY))
     second = run(run_config(f"run_dir={tmp_path / 'b'}", *TINY))
     assert (first / "eval.csv").read_text() == (second / "eval.csv").read_text()
-    # Interrupt a third run after its first checkpoints, then resume it to completion.
-    cfg = run_config(f"run_dir={tmp_path / 'c'}", *TINY)
-    cfg["budget"]["target_iters"] = 20
-    run(cfg)
-    (tmp_path / "c" / "status.json").unlink()
+    # Crash a third run right after its fifth checkpoint (in the target stage), then resume it.
+    plain_run = Loop.run
+
+    def crashing(self: Loop, progress=None) -> None:
+        taken = []
+        checkpoint = self._on_checkpoint
+
+        def on_checkpoint() -> None:
+            checkpoint()
+            taken.append(self.state.phase)
+            if len(taken) == 5:
+                raise _Crash
+        self._on_checkpoint = on_checkpoint
+        plain_run(self, progress)
+
+    monkeypatch.setattr(Loop, "run", crashing)
+    with pytest.raises(_Crash):
+        run(run_config(f"run_dir={tmp_path / 'c'}", *TINY))
+    monkeypatch.setattr(Loop, "run", plain_run)
+    assert 0 < len(pd.read_csv(tmp_path / "c" / "eval.csv")) < len(pd.read_csv(first / "eval.csv"))
     run(run_config(f"run_dir={tmp_path / 'c'}", *TINY))
-    assert (first / "eval.csv").read_text() != ""
     resumed = pd.read_csv(tmp_path / "c" / "eval.csv")
     assert pd.read_csv(first / "eval.csv").equals(resumed)
+    assert (first / "metrics.jsonl").read_text() == (tmp_path / "c" / "metrics.jsonl").read_text()
+
+
+def test_a_run_directory_holds_one_config(tmp_path: Path, run_config) -> None:
+    """Resuming, or calling a run complete, under another config would mix two runs in one place."""
+    path = run(run_config(f"run_dir={tmp_path / 'a'}", *TINY))
+    with pytest.raises(ValueError, match=r"run_dir: .* different config: seed: 0 on disk, 1 now"):
+        run(run_config(f"run_dir={path}", "seed=1", *TINY))
+    only = run(run_config(f"run_dir={tmp_path / 'b'}", "pretrain_only=true", *TINY))
+    with pytest.raises(ValueError, match="pretrain_only: True on disk, False now"):
+        run(run_config(f"run_dir={only}", *TINY))
+    assert run(run_config(f"run_dir={path}", "progress=true", *TINY)) == path   # not identity
+
+
+def test_evaluation_leaves_training_alone(tmp_path: Path, run_config) -> None:
+    """How often and how long a skill method is evaluated must not change what it learns (the
+    greedy high-level policy draws nothing from the training streams)."""
+    tiny = [o for o in TINY if not o.startswith(("budget.eval", "method.episode_buffer",
+                                                 "method.generator_learner"))]
+    once = run(run_config("method=hrl", f"run_dir={tmp_path / 'a'}", "budget.eval_every=20",
+                          "budget.eval_episodes=1", *tiny))
+    more = run(run_config("method=hrl", f"run_dir={tmp_path / 'b'}", "budget.eval_every=40",
+                          "budget.eval_episodes=3", *tiny))
+    assert (once / "metrics.jsonl").read_text() == (more / "metrics.jsonl").read_text()
 
 
 def test_pretrained_skills_are_reused(tmp_path: Path, run_config) -> None:
@@ -61,6 +104,7 @@ def test_pretrained_skills_are_reused(tmp_path: Path, run_config) -> None:
                            *TINY))
     phases = {json.loads(line)["phase"] for line in (reuse / "metrics.jsonl").open()}
     assert phases == {"target"}
+    assert not (reuse / "skills.pt").exists()   # its skills were finetuned on the target: not an artifact
 
 
 @pytest.mark.parametrize("overrides, message", [
@@ -76,6 +120,7 @@ def test_pretrained_skills_are_reused(tmp_path: Path, run_config) -> None:
     (["pretrained=/nonexistent/skills.pt"], "pretrained"),
     (["method=sac", "pretrained=README.md"], "no pre-training stage"),
     (["compile=maybe"], "compile"),
+    (["budget.eval_every=5"], "budget.eval_every"),
 ])
 def test_bad_values_fail_before_compute(tmp_path: Path, run_config, overrides, message) -> None:
     with pytest.raises(ValueError, match=message):

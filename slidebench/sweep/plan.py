@@ -14,13 +14,12 @@ loads the same skills.pt (`pretrained=`) instead of repeating it.
 from __future__ import annotations
 
 import copy
-from collections.abc import Iterator, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
 import pandas as pd
-import yaml
 from hydra import compose, initialize_config_module
 from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
@@ -35,8 +34,6 @@ from slidebench.sweep.spec import GRID_KEYS, Sweep, SweepError
 
 # Config keys that do not change what a run computes: where it writes, where its skills come from,
 # what it shows and records (record, record_*).
-NOT_IDENTITY = ("run_dir", "results_dir", "pretrained", "progress")
-NOT_IDENTITY_PREFIX = "record"
 
 
 @dataclass
@@ -200,25 +197,9 @@ def build_plan(sweep: Sweep) -> list[PlannedRun]:
     return sorted(pretrains + plain, key=lambda r: (order[r.seed], r.kind != "pretrain"))
 
 
-def _flatten(tree: Mapping[str, Any], prefix: str = "") -> Iterator[tuple[str, Any]]:
-    for key, value in tree.items():
-        if isinstance(value, Mapping):
-            yield from _flatten(value, f"{prefix}{key}.")
-        else:
-            yield f"{prefix}{key}", value
-
-
 def config_conflicts(run: PlannedRun) -> list[str]:
     """How the config stored in the run directory differs from the planned one (empty: same)."""
-    stored_path = run.path / "config.yaml"
-    if not stored_path.is_file():
-        return []
-    stored = dict(_flatten(yaml.safe_load(stored_path.read_text()) or {}))
-    planned = dict(_flatten(run.cfg))
-    keys = sorted(k for k in set(stored) | set(planned)
-                  if k not in NOT_IDENTITY and not k.startswith(NOT_IDENTITY_PREFIX))
-    return [f"{k}: {stored.get(k, '<unset>')!r} on disk, {planned.get(k, '<unset>')!r} now"
-            for k in keys if stored.get(k, "<unset>") != planned.get(k, "<unset>")]
+    return results.config_differences(run.path, run.cfg)
 
 
 def disk_state(run: PlannedRun) -> str:
