@@ -298,14 +298,20 @@ def test_debug_sweep_layout_reuse_load_and_skip(tmp_path: Path, capsys: pytest.C
     assert before == {p: (p / "eval.csv").stat().st_mtime_ns for _, p in results.run_dirs(out)}
     assert main([str(path), f"results_dir={out}", "--dry-run"]) == 0
     assert "12 jobs: 12 complete" in capsys.readouterr().out
-    # results/ in git keeps a pre-training job's status.json but not its skills.pt: without the
-    # skills it is redone (the same bits: its seed and config are the same), the rest skipped.
+    # results/ in git keeps a pre-training job's status.json but not its skills.pt: while every
+    # run that starts from it is complete it is not needed; once one is not, it is redone (the
+    # same bits: its seed and config are the same) before that run.
     pre = root / "example-skills" / "PushEnv" / "default" / "seed0"
     skills = (pre / "skills.pt").read_bytes()
     (pre / "skills.pt").unlink()
     (pre / "checkpoint.pt").unlink()
     assert main([str(path), f"results_dir={out}", "--dry-run"]) == 0
-    assert "12 jobs: 11 complete, 1 pending" in capsys.readouterr().out
+    assert "12 jobs: 11 complete, 1 not needed" in capsys.readouterr().out
+    assert main([str(path), f"results_dir={out}"]) == 0
+    assert not (pre / "skills.pt").exists()
+    (root / "example-skills" / "PushEnv-A" / "default" / "seed0" / "status.json").unlink()
+    assert main([str(path), f"results_dir={out}", "--dry-run"]) == 0
+    assert "12 jobs: 10 complete, 1 pending, 1 partial" in capsys.readouterr().out
     assert main([str(path), f"results_dir={out}"]) == 0
     assert (pre / "skills.pt").read_bytes() == skills
 

@@ -29,7 +29,7 @@ from tqdm import tqdm
 
 from slidebench import results
 from slidebench.run import RunDir, run
-from slidebench.sweep.plan import PlannedRun, check_conflicts, disk_state
+from slidebench.sweep.plan import PlannedRun, check_conflicts, plan_states
 from slidebench.sweep.spec import Sweep, SweepError
 
 THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
@@ -216,10 +216,10 @@ class Status:
             self.bar.close()
 
 
-def _initial(run: PlannedRun) -> Task:
-    state = disk_state(run)
-    task = Task(run, {"complete": "done", "running": "attached"}.get(state, "pending"))
-    task.skipped = state == "complete"
+def _initial(run: PlannedRun, state: str) -> Task:
+    task = Task(run, {"complete": "done", "not needed": "done", "running": "attached"}.get(
+        state, "pending"))
+    task.skipped = task.state == "done"
     task.progress = run.total if task.state == "done" else read_progress(run)
     return task
 
@@ -299,7 +299,8 @@ def execute(sweep: Sweep, plan: list[PlannedRun], stream: TextIO | None = None,
     slots = {"debug": 1, "local": sweep.local.max_parallel or cores(), "slurm": sys.maxsize}
     capacity = slots[sweep.launcher]
     poll_s = poll_s if poll_s is not None else {"debug": 0.0, "local": 1.0, "slurm": 5.0}[sweep.launcher]
-    tasks = [_initial(run) for run in plan]
+    states = plan_states(plan)
+    tasks = [_initial(run, states[id(run)]) for run in plan]
     skipped = sum(t.skipped for t in tasks)
     if skipped:
         say(f"[sweep] {skipped} of {len(tasks)} jobs already complete: skipped")

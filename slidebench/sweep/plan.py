@@ -203,7 +203,8 @@ def config_conflicts(run: PlannedRun) -> list[str]:
 
 
 def disk_state(run: PlannedRun) -> str:
-    """complete | running (another process holds it) | failed | partial | pending | conflict."""
+    """complete | running (another process holds it) | failed | partial | pending | conflict
+    (`plan_states` adds "not needed" for pre-training)."""
     if config_conflicts(run):
         return "conflict"
     if results.is_complete(run.path, needs_skills=run.kind == "pretrain"):
@@ -216,6 +217,19 @@ def disk_state(run: PlannedRun) -> str:
     if (run.path / "checkpoint.pt").is_file():
         return "partial"
     return "pending"
+
+
+def plan_states(plan: list[PlannedRun]) -> dict[int, str]:
+    """`disk_state` of every job by `id`, except that a pre-training job whose every dependent run
+    is complete is "not needed": results/ in git keeps finished runs without the skills.pt they
+    started from, so a fresh clone would otherwise redo every pre-training for nothing."""
+    states = {id(run): disk_state(run) for run in plan}
+    for job in plan:
+        if job.kind == "pretrain" and states[id(job)] != "complete":
+            dependents = [run for run in plan if run.needs is job]
+            if dependents and all(states[id(run)] == "complete" for run in dependents):
+                states[id(job)] = "not needed"
+    return states
 
 
 def check_conflicts(plan: list[PlannedRun]) -> None:
@@ -234,7 +248,8 @@ def plan_table(plan: list[PlannedRun]) -> pd.DataFrame:
 
     Its run directory is <sweep root>/<method>/<task>/<variant>/seed<seed>.
     """
-    return pd.DataFrame([{"state": disk_state(r), "kind": r.kind, "method": r.method, "task": r.task,
+    states = plan_states(plan)
+    return pd.DataFrame([{"state": states[id(r)], "kind": r.kind, "method": r.method, "task": r.task,
                           "variant": r.variant, "seed": r.seed,
                           "needs": r.needs.name if r.needs is not None else "-",
                           "iterations": r.total} for r in plan])
