@@ -181,6 +181,10 @@ BAD_CLI = [
     (["local.nope=1"], "local: unknown key"),
     (["slurm.partion=gpu"], "slurm: unknown key.*'partion'.*allowed: partition"),
     (["slurm.mem_gb=-4"], "slurm.mem_gb: got -4"),
+    (["local.timeout_min=0"], "local.timeout_min: got 0, expected at least 1"),
+    (["slurm.cpus_per_task=0"], "slurm.cpus_per_task: got 0, expected at least 1"),
+    (["slurm.array_parallelism=0"], "slurm.array_parallelism: got 0"),
+    (["slurm.timeout_min=1"], "slurm.signal_delay_s: got 120, expected less than the time limit"),
     (["slurm=gpu"], "slurm: set one field"),
     (["seed=3"], "'seed' is set by the sweep itself.*seeds="),
     (["task=PushEnv-B"], "'task' is set by the sweep itself.*tasks="),
@@ -214,6 +218,8 @@ BAD_FILES = [
     ({"tasks": "TidyEnv-Q"}, "unknown target task 'TidyEnv-Q'"),
     ({"seeds": None}, "the grid needs seeds"),
     ({"axes": {"k": {"bad name": []}}}, "variant name 'bad name'"),
+    ({"axes": {"k": {"..": []}}}, "variant name '..'.*not starting with '.'"),
+    ({"axes": {"k": {".hidden": []}}}, "variant name '.hidden'"),
     ({"axes": {"k": {}}}, "axes.k: expected a non-empty mapping"),
     ({"axes": {"k": {"x": ["method.n_skills"]}}}, "expected a run-config override 'key=value'"),
     ({"axes": {"k": {"x": ["method=slide"]}}}, "'method' is set by the sweep itself"),
@@ -240,6 +246,11 @@ def test_missing_file_and_unparsable_yaml(tmp_path: Path, capsys: pytest.Capture
     (tmp_path / "broken.yaml").write_text("methods: [slide\n")
     with pytest.raises(SweepError, match="not valid YAML"):
         prepare(str(tmp_path / "broken.yaml"), [])
+    # plain YAML keeps the last of a repeated key, silently: here it is an error naming the key
+    (tmp_path / "twice.yaml").write_text("methods: [slide]\ntasks: [PushEnv-A]\nseeds: [0]\n"
+                                         "seeds: [1, 2]\n")
+    with pytest.raises(SweepError, match="not valid YAML.*key 'seeds' given twice"):
+        prepare(str(tmp_path / "twice.yaml"), [])
 
 
 def test_method_without_config_is_named(tmp_path: Path) -> None:
@@ -513,3 +524,14 @@ def test_run_pretrain_only_is_checked(tmp_path: Path, run_config, overrides: lis
     from slidebench.run import run
     with pytest.raises(ValueError, match=message):
         run(run_config(f"run_dir={tmp_path / 'r'}", *overrides))
+
+
+def test_a_job_that_ended_without_a_result_is_reported_with_why() -> None:
+    from submitit.core.utils import UncompletedJobError
+
+    from slidebench.sweep.launch import _describe
+
+    err = UncompletedJobError("Job 9815 (task: 0) with path /x/9815_0_result.pkl (log: /x/9815.err)\n"
+                              "has not produced any output (state: TIMEOUT)\nError stream produced:\n")
+    assert _describe(err) == ("Job 9815 (task: 0) with path /x/9815_0_result.pkl (log: /x/9815.err) "
+                              "has not produced any output (state: TIMEOUT)")

@@ -139,7 +139,12 @@ def _describe(err: BaseException) -> str:
         lines = [line for line in trace.splitlines() if line.strip()]
         return lines[-1].strip() if lines else text.splitlines()[0]
     if isinstance(err, submitit.core.utils.UncompletedJobError):
-        return text.splitlines()[0] if text else type(err).__name__
+        # The first line names the job; why it ended (killed, timed out: its state) comes later.
+        lines = [line.strip() for line in text.splitlines() if line.strip()]
+        if not lines:
+            return type(err).__name__
+        why = [line for line in lines[1:] if "state:" in line or "has not produced" in line]
+        return " ".join(lines[:1] + why[:1])
     return f"{type(err).__name__}: {text.splitlines()[0] if text else ''}"
 
 

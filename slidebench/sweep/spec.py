@@ -27,7 +27,12 @@ GRID_KEYS = ("methods", "tasks", "seeds", "variants")
 RESERVED = {"task": "tasks=[...]", "seed": "seeds=[...]", "method": "methods=[...]",
             "run_dir": "results_dir=PATH", "results_dir": "results_dir=PATH",
             "pretrained": None, "pretrain_only": None, "progress": None, "scale": "scale=NAME"}
-_NAME = re.compile(r"^[A-Za-z0-9_.]+$")
+_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.]*$")   # a folder name: no "..", "." or hidden
+
+
+_MAY_BE_ZERO = ("max_parallel", "max_num_timeout", "signal_delay_s", "mem_gb")
+"""Launcher settings for which 0 means something (one run per core, no requeue, no warning
+time, all of a node's memory)."""
 
 
 class SweepError(ValueError):
@@ -103,13 +108,28 @@ def _choices(values: Sequence[Any]) -> str:
     return ", ".join(str(v) for v in values)
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """YAML's safe loader, except that a key given twice in one mapping is an error (plain YAML
+    keeps the last one silently, so a second `seeds:` would replace the first unseen)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key {key!r} given twice", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
 def _read(path: Path) -> dict[str, Any]:
     if not path.is_file():
         known = sorted(str(p.relative_to(Path.cwd()) if p.is_relative_to(Path.cwd()) else p)
                        for p in sweeps_dir().glob("*.yaml"))
         raise SweepError(f"sweep file {str(path)!r} not found; the sweeps: {_choices(known)}")
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.load(path.read_text(), Loader=_UniqueKeyLoader)
     except yaml.YAMLError as err:
         raise SweepError(f"{path}: not valid YAML ({err})") from None
     if not isinstance(data, dict):
@@ -183,7 +203,7 @@ def _variants(where: str, axes: Any) -> dict[str, tuple[str, ...]]:
         for name in options:
             if not isinstance(name, str) or not _NAME.match(name):
                 raise SweepError(f"{where}.{axis}: variant name {name!r} must be letters, digits, "
-                                 "'_' or '.' (it names a results folder)")
+                                 "'_' or '.', not starting with '.' (it names a results folder)")
         levels.append([(name, _overrides(f"{where}.{axis}.{name}", ov)) for name, ov in options.items()])
     return {"-".join(n for n, _ in combo): tuple(o for _, ov in combo for o in ov)
             for combo in itertools.product(*levels)}
@@ -200,8 +220,16 @@ def _settings(cls: type, where: str, base: Any, updates: Mapping[str, Any]) -> A
         raise SweepError(str(err)) from None
     for f in dataclasses.fields(settings):
         value = getattr(settings, f.name)
-        if isinstance(value, int | float) and not isinstance(value, bool) and value < 0:
-            raise SweepError(f"{where}.{f.name}: got {value}, expected a non-negative number")
+        if not isinstance(value, int | float) or isinstance(value, bool):
+            continue
+        lowest = 0 if f.name in _MAY_BE_ZERO else 1
+        if value < lowest:
+            raise SweepError(f"{where}.{f.name}: got {value}, expected "
+                             f"{'a non-negative number' if lowest == 0 else 'at least 1'}")
+    if isinstance(settings, SlurmSettings) and settings.signal_delay_s >= 60 * settings.timeout_min:
+        raise SweepError(f"{where}.signal_delay_s: got {settings.signal_delay_s}, expected less than "
+                         f"the time limit ({where}.timeout_min={settings.timeout_min} min): the "
+                         "requeue signal would come before the run could start")
     if isinstance(settings, SlurmSettings) and not isinstance(settings.additional_parameters, dict):
         raise SweepError(f"{where}.additional_parameters: expected a mapping, "
                          f"got {settings.additional_parameters!r}")
