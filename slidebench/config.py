@@ -63,8 +63,11 @@ def _check(where: str, value: Any, annotation: Any) -> Any:
 
 def build(cls: type[T], mapping: Mapping[str, Any] | None, where: str) -> T:
     """`cls(**mapping)` with every key and value checked against the dataclass's fields."""
-    mapping = dict(mapping or {})
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    if mapping is not None and not isinstance(mapping, Mapping):
+        raise ValueError(f"{where}: got {mapping!r}, expected a mapping with keys "
+                         f"{', '.join(fields)}")
+    mapping = dict(mapping or {})
     unknown = sorted(set(mapping) - set(fields))
     if unknown:
         raise ValueError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; "

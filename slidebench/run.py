@@ -41,7 +41,7 @@ from slidebench.envs.spec import targets
 from slidebench.envs.tabletop import EPISODE_STEPS
 from slidebench.loop import Budget, Loop
 from slidebench.methods.protocol import EnvInfo, Method
-from slidebench.record import recorder_from_config
+from slidebench.record import check_record_config, recorder_from_config
 
 EVAL_COLUMNS = ("iteration", "average_return", "std_return", "episodes")
 TOP_LEVEL = {"method", "budget", "task", "seed", "device", "compile", "threads", "run_dir", "results_dir",
@@ -70,7 +70,7 @@ def validate(cfg: Mapping[str, Any]) -> tuple[Budget, Path]:
     if unknown:
         raise ValueError(f"unknown config key(s) {', '.join(unknown)}; allowed: "
                          f"{', '.join(sorted(TOP_LEVEL))}")
-    if cfg["task"] not in targets():
+    if not isinstance(cfg["task"], str) or cfg["task"] not in targets():
         families = [n for n in env_names() if n not in targets()]
         raise ValueError(f"task: got {cfg['task']!r}, expected a target task: "
                          f"{', '.join(targets())} (the families {', '.join(families)} are "
@@ -81,9 +81,11 @@ def validate(cfg: Mapping[str, Any]) -> tuple[Budget, Path]:
         raise ValueError("device: 'cuda' requested but torch.cuda.is_available() is False")
     if cfg["compile"] not in (None, True, False):
         raise ValueError(f"compile: got {cfg['compile']!r}, expected true, false or null")
-    for key in ("seed", "threads"):
-        if isinstance(cfg[key], bool) or not isinstance(cfg[key], int) or cfg[key] < 0:
-            raise ValueError(f"{key}: got {cfg[key]!r}, expected a non-negative integer")
+    for key, lowest in (("seed", 0), ("threads", 1)):
+        value = cfg[key]
+        if isinstance(value, bool) or not isinstance(value, int) or not lowest <= value < 2**63:
+            raise ValueError(f"{key}: got {value!r}, expected an integer in [{lowest}, 2**63)")
+    check_record_config(cfg)
     budget = build(Budget, cfg["budget"], "budget")
     for field, value in vars(budget).items():
         if value < (1 if field != "pretrain_iters" else 0):
@@ -190,7 +192,8 @@ def setup_torch(cfg: Mapping[str, Any]) -> None:
 def run(cfg: Mapping[str, Any]) -> Path:
     """Run (or resume, or skip if complete) one run; returns its directory."""
     budget, path = validate(cfg)
-    conflicts = results.config_differences(path, cfg)
+    started_here = (path / "checkpoint.pt").is_file() or results.is_complete(path)
+    conflicts = results.config_differences(path, cfg) if started_here else []
     if conflicts:
         more = f" (and {len(conflicts) - 3} more)" if len(conflicts) > 3 else ""
         raise ValueError(f"run_dir: {path} holds a run made with a different config: "
@@ -201,7 +204,6 @@ def run(cfg: Mapping[str, Any]) -> Path:
     if results.is_complete(path, needs_skills=bool(cfg.get("pretrain_only", False))):
         print(f"{path}: already complete")
         return path
-    atomic_write(path / "config.yaml", OmegaConf.to_yaml(OmegaConf.create(dict(cfg))).encode())
     setup_torch(cfg)
     started = time.time()
     pretrain_only = cfg.get("pretrain_only", False)
@@ -238,6 +240,8 @@ def run(cfg: Mapping[str, Any]) -> Path:
 
     loop = Loop(method_factory(cfg), cfg["task"], cfg["seed"], budget, on_eval, on_metrics,
                 on_checkpoint, observers=[recorder] if recorder is not None else [])
+    # written once the method has been built from it: a config it rejects is not stored
+    atomic_write(path / "config.yaml", OmegaConf.to_yaml(OmegaConf.create(dict(cfg))).encode())
     if rundir.checkpoint.is_file():
         state = torch.load(rundir.checkpoint, weights_only=False)
         loop.method.load_state_dict(state["method"])

@@ -121,11 +121,18 @@ def test_pretrained_skills_are_reused(tmp_path: Path, run_config) -> None:
     (["method=sac", "pretrained=README.md"], "no pre-training stage"),
     (["compile=maybe"], "compile"),
     (["budget.eval_every=5"], "budget.eval_every"),
+    (["threads=0"], r"threads: got 0, expected an integer in \[1, 2\*\*63\)"),
+    (["seed=18446744073709551616"], "seed: got 18446744073709551616"),
+    (["task=[PushEnv-A]"], "task: got"),
+    (["record=maybe"], "record: got 'maybe'"),
+    (["record_pretrain_every=-3"], "record_pretrain_every"),
+    (["method.episode_buffer=0"], "method.episode_buffer: got 0"),
 ])
 def test_bad_values_fail_before_compute(tmp_path: Path, run_config, overrides, message) -> None:
     with pytest.raises(ValueError, match=message):
         run(run_config(f"run_dir={tmp_path / 'bad'}", *overrides))
     assert not (tmp_path / "bad" / "eval.csv").exists()
+    assert not (tmp_path / "bad" / "config.yaml").exists()   # a rejected config is not stored
 
 
 @pytest.mark.parametrize("overrides", [["method=nope"], ["not_a_key=1"], ["scale=huge"]])

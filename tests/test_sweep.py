@@ -194,6 +194,9 @@ BAD_CLI = [
     (["budget.target_iters=lots"], "budget.target_iters: got 'lots', expected an integer"),
     (["budget.target_iters=0"], "budget.target_iters: got 0"),
     (["device=tpu"], "device: got 'tpu'"),
+    (["budget=5"], "budget: got 5, expected a mapping with keys pretrain_iters"),
+    (["threads=0"], "threads: got 0"),
+    (["record=maybe"], "record: got 'maybe'"),
     (["method.scale_actions=-1"], "method 'example-\\w+', variant 'default': .*scale_actions"),
     (["budget.eval_episodes=2", "local.max_parallel=1"], ""),   # valid: must not error
 ]

@@ -56,6 +56,8 @@ def build_sections(cfg: Mapping[str, Any], own: type[T], sections: Mapping[str, 
     own_cfg = build(own, cfg, "method")
     built: dict[str, Any] = {}
     for key, cls in sections.items():
+        if raw[key] is not None and not isinstance(raw[key], Mapping):
+            raise ValueError(f"method.{key}: got {raw[key]!r}, expected a mapping of its settings")
         mapping = dict(raw[key] or {})
         if any(f.name == "device" for f in dataclasses.fields(cls)):
             mapping["device"] = device

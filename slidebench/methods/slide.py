@@ -57,6 +57,9 @@ class Slide(SkillActing):
             "discriminator": DiscriminatorConfig, "stage": StageConfig}, device)
         self.stage: StageConfig = sections["stage"]
         k = check_n_skills(self.cfg.n_skills)
+        if self.cfg.episode_buffer < 1:
+            raise ValueError(f"method.episode_buffer: got {self.cfg.episode_buffer}, expected a "
+                             "positive integer (episodes kept for q and g)")
         seeds = [int(s) for s in np.random.SeedSequence(seed).generate_state(5)]
         self.info = info
         self.skills = SACLearner(info.layout, info.act_dim, k, sections["sac"], seeds[0])

@@ -7,7 +7,13 @@ the channels are described in writer.py and schema.py.
 """
 
 from slidebench.record.reader import RecordedEpisode, read_episodes
-from slidebench.record.writer import Recorder, RunInfo, Schedule, recorder_from_config
+from slidebench.record.writer import (
+    Recorder,
+    RunInfo,
+    Schedule,
+    check_record_config,
+    recorder_from_config,
+)
 
 __all__ = ["RecordedEpisode", "Recorder", "RunInfo", "Schedule", "read_episodes",
-           "recorder_from_config"]
+           "check_record_config", "recorder_from_config"]

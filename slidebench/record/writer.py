@@ -347,6 +347,18 @@ def recorder_from_config(run_dir: Path, cfg: Mapping[str, Any], family: str,
     """The run's recorder from its config keys `record`, `record_pretrain_every` and
     `record_eval_episodes` (see conf/run.yaml), or None when recording is off; ValueError for a
     bad value."""
+    check_record_config(cfg)
+    if not cfg["record"]:
+        return None
+    return Recorder(run_dir / "recordings",
+                    RunInfo(cfg["method"]["name"], cfg["task"], family, int(cfg["seed"])),
+                    Schedule(pretrain_iters, cfg["record_pretrain_every"],
+                             eval_episodes=cfg["record_eval_episodes"]))
+
+
+def check_record_config(cfg: Mapping[str, Any]) -> None:
+    """ValueError naming `record`, `record_pretrain_every` or `record_eval_episodes` when its value
+    is not allowed (run-config validation calls this before any compute)."""
     if not isinstance(cfg["record"], bool):
         raise ValueError(f"record: got {cfg['record']!r}, expected true or false")
     every, per_round = cfg["record_pretrain_every"], cfg["record_eval_episodes"]
@@ -357,8 +369,3 @@ def recorder_from_config(run_dir: Path, cfg: Mapping[str, Any], family: str,
                                   or per_round < 0):
         raise ValueError(f"record_eval_episodes: got {per_round!r}, expected null (all) or a "
                          "non-negative integer")
-    if not cfg["record"]:
-        return None
-    return Recorder(run_dir / "recordings",
-                    RunInfo(cfg["method"]["name"], cfg["task"], family, int(cfg["seed"])),
-                    Schedule(pretrain_iters, every, eval_episodes=per_round))

@@ -174,6 +174,7 @@ def build_plan(sweep: Sweep) -> list[PlannedRun]:
              for f in families}
     pretrains, plain = [], []
     for (method, variant), base in bases.items():
+        _with(base, sweep, method, sweep.tasks[0], sweep.seeds[0], sweep.tasks[0], variant, False)
         for family in families:
             _check_method(base, infos[family], variant)
         constructor = registry[method]
