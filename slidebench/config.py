@@ -3,6 +3,7 @@
 Every learner config is a dataclass whose fields document their defaults and sources. A mapping
 from the yaml is turned into one here; an unknown key or a value of the wrong type raises one
 ValueError that names the full key and the allowed keys or type, before any compute starts.
+`UniqueKeyLoader` reads the project's own YAML files (sweeps, task spaces) the same strict way.
 """
 
 from __future__ import annotations
@@ -13,7 +14,24 @@ import typing
 from collections.abc import Mapping
 from typing import Any, Literal, TypeVar
 
+import yaml
+
 T = TypeVar("T")
+
+
+class UniqueKeyLoader(yaml.SafeLoader):
+    """YAML's safe loader, except that a key given twice in one mapping is an error (plain YAML
+    keeps the last one silently, so a second `seeds:` would replace the first unseen)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key {key!r} given twice", key_node.start_mark)
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
 
 
 def _check(where: str, value: Any, annotation: Any) -> Any:

@@ -19,6 +19,7 @@ import itertools
 import math
 import warnings
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
 import dm_env
@@ -567,3 +568,38 @@ def test_oracle_solves_targets_clearly_better_than_random(name: str) -> None:
     oracle_mean, random_mean = float(np.mean(oracle_returns)), float(np.mean(random_returns))
     assert oracle_mean >= ORACLE_MIN_MEAN[name], (oracle_returns, random_returns)
     assert oracle_mean - random_mean >= ORACLE_MIN_MARGIN, (oracle_returns, random_returns)
+
+
+SPEC_EDITS = [
+    (("low: 0.02, high: 0.035", "low: 0.02, hihg: 0.035", 1),
+     r"tasks/push_env.yaml: parameter 3 'object0_size': unknown key\(s\) 'hihg'; allowed: name"),
+    (("choices: [can, box, dish], ", "", 1), r"parameter 0 'object0_category': missing key\(s\) choices"),
+    (("low: 0.02, high: 0.035", "low: abc, high: 0.035", 1), r"parameter 3 'object0_size': low: got 'abc'"),
+    (("name: object1_size", "name: object0_size", 1), "parameter name.*'object0_size' given twice"),
+    (("unit: m, meaning", "unit: m, defualt: 1, meaning", 1), r"unknown key\(s\) 'defualt'"),
+    (("family: PushEnv\n", "family: PushEnv\nfamily: PushEnv\n", 1), "key 'family' given twice"),
+    (("object0_size: 0.03", "object0_size: 0.5", 1),
+     r"target 'PushEnv-A': task parameter 'object0_size': got 0.5, expected a number in \[0.02"),
+    (("    params: {object0_category: can", "    parms: {object0_category: can", 1),
+     r"target 'PushEnv-A': unknown key\(s\) 'parms'"),
+]
+
+
+@pytest.mark.parametrize("edit, message", SPEC_EDITS)
+def test_a_malformed_task_spec_is_one_error_naming_the_file_and_field(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, edit: tuple[str, str, int], message: str) -> None:
+    """A hand-edited tasks/*.yaml fails with the file and the parameter or target named, not a
+    KeyError from deep inside the loader."""
+    from slidebench.envs import spec
+
+    old, new, count = edit
+    text = (spec.tasks_dir() / "push_env.yaml").read_text()
+    assert old in text
+    (tmp_path / "push_env.yaml").write_text(text.replace(old, new, count))
+    monkeypatch.setattr(spec, "tasks_dir", lambda: tmp_path)
+    spec._load.cache_clear()
+    try:
+        with pytest.raises(ValueError, match=message):
+            spec.task_space("PushEnv")
+    finally:
+        spec._load.cache_clear()

@@ -462,8 +462,14 @@ def test_resumed_run_records_each_episode_once(tmp_path: Path, run_config) -> No
     assert [p.name for p in left] == ["pretrain-00000000.mcap.tmp"]
     with pytest.warns(RuntimeWarning):
         assert len(read_episodes(left[0])) == 3      # the episode in flight is lost, no more
+    # Had the resumed run been killed while copying those 3 into its new file, the unfinished file
+    # it moved aside (.resume) is still there to read, whatever the new .tmp holds.
+    left[0].rename(left[0].with_name("pretrain-00000000.mcap.resume"))
+    left[0].write_bytes(b"")
     run(_stub_config(run_config, *TINY, f"run_dir={crashed}"))
     assert _fingerprint(crashed) == _fingerprint(whole)
+    assert sorted(p.name for p in (crashed / "recordings").iterdir()) == sorted(
+        p.name for p in (whole / "recordings").iterdir())
     # Killed in the first target training episode: the last checkpoint is the stage switch, before
     # evaluation round 0, whose file was already finished; the resumed run rewrites that file.
     again = tmp_path / "again"

@@ -17,6 +17,8 @@ from typing import Any, Literal
 import numpy as np
 import yaml
 
+from slidebench.config import UniqueKeyLoader
+
 Params = dict[str, Any]
 
 _PACKAGE_DIR = Path(__file__).resolve().parents[1]
@@ -114,30 +116,83 @@ class Target:
     params: Params
 
 
-def _parse_parameter(family: str, raw: Mapping[str, Any]) -> Parameter:
-    kind = raw.get("kind")
+_PARAMETER_KEYS = {"categorical": ("name", "kind", "meaning", "unit", "choices"),
+                   "continuous": ("name", "kind", "meaning", "unit", "low", "high")}
+_FILE_KEYS = ("family", "parameters", "targets")
+_TARGET_KEYS = ("meaning", "params")
+
+
+def _keys(where: str, raw: Any, allowed: tuple[str, ...], required: tuple[str, ...]) -> None:
+    """ValueError naming `where` unless `raw` is a mapping of only `allowed` keys with `required`."""
+    if not isinstance(raw, Mapping):
+        raise ValueError(f"{where}: expected a mapping with keys {', '.join(allowed)}, got {raw!r}")
+    unknown = sorted(set(raw) - set(allowed))
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; allowed: "
+                         f"{', '.join(allowed)}")
+    missing = [k for k in required if k not in raw]
+    if missing:
+        raise ValueError(f"{where}: missing key(s) {', '.join(missing)}")
+
+
+def _parse_parameter(where: str, raw: Any) -> Parameter:
+    kind = raw.get("kind") if isinstance(raw, Mapping) else None
+    if kind not in _PARAMETER_KEYS:
+        raise ValueError(f"{where}: kind {kind!r}; allowed: 'categorical', 'continuous'")
+    allowed = _PARAMETER_KEYS[kind]
+    _keys(where, raw, allowed, tuple(k for k in allowed if k != "unit"))
+    name, meaning, unit = str(raw["name"]), str(raw["meaning"]), str(raw.get("unit", "-"))
     if kind == "categorical":
-        return Parameter(raw["name"], "categorical", raw["meaning"], raw.get("unit", "-"),
-                         choices=tuple(str(c) for c in raw["choices"]))
-    if kind == "continuous":
-        low, high = float(raw["low"]), float(raw["high"])
-        if not low < high:
-            raise ValueError(f"{family} spec: parameter {raw['name']!r} needs low < high")
-        return Parameter(raw["name"], "continuous", raw["meaning"], raw.get("unit", "-"),
-                         low=low, high=high)
-    raise ValueError(f"{family} spec: parameter {raw.get('name')!r} has kind {kind!r}; "
-                     "allowed: 'categorical', 'continuous'")
+        choices = raw["choices"]
+        if not isinstance(choices, list) or not choices or len(set(map(str, choices))) != len(choices):
+            raise ValueError(f"{where}: choices: expected a non-empty list of distinct names, "
+                             f"got {choices!r}")
+        return Parameter(name, "categorical", meaning, unit, choices=tuple(str(c) for c in choices))
+    bounds = {}
+    for key in ("low", "high"):
+        value = raw[key]
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ValueError(f"{where}: {key}: got {value!r}, expected a number")
+        bounds[key] = float(value)
+    if not bounds["low"] < bounds["high"]:
+        raise ValueError(f"{where}: needs low < high, got [{bounds['low']}, {bounds['high']}]")
+    return Parameter(name, "continuous", meaning, unit, low=bounds["low"], high=bounds["high"])
 
 
 @functools.cache
 def _load(family: str) -> tuple[TaskSpace, tuple[Target, ...]]:
-    raw = yaml.safe_load((tasks_dir() / _SPEC_FILES[family]).read_text())
-    space = TaskSpace(family, tuple(_parse_parameter(family, p) for p in raw["parameters"]))
-    targets = tuple(
-        Target(name, family, body.get("meaning", ""), space.validate(body["params"]))
-        for name, body in raw.get("targets", {}).items()
-    )
-    return space, targets
+    """The family's space and targets from its file; one ValueError naming the file and the
+    parameter or target for anything malformed (a typo'd key, a repeated name, an out-of-range
+    target value), so a hand-edited spec fails before any compute."""
+    path = tasks_dir() / _SPEC_FILES[family]
+    where = f"tasks/{path.name}"
+    try:
+        raw = yaml.load(path.read_text(), Loader=UniqueKeyLoader)
+    except yaml.YAMLError as err:
+        raise ValueError(f"{where}: not valid YAML ({err})") from None
+    _keys(where, raw, _FILE_KEYS, ("parameters",))
+    if not isinstance(raw["parameters"], list) or not raw["parameters"]:
+        raise ValueError(f"{where}: parameters: expected a non-empty list")
+    parameters = tuple(
+        _parse_parameter(f"{where}: parameter {i} {p.get('name') if isinstance(p, Mapping) else p!r}", p)
+        for i, p in enumerate(raw["parameters"]))
+    names = [p.name for p in parameters]
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise ValueError(f"{where}: parameter name(s) {', '.join(map(repr, repeated))} given twice")
+    space = TaskSpace(family, parameters)
+    bodies = raw.get("targets") or {}
+    if not isinstance(bodies, Mapping):
+        raise ValueError(f"{where}: targets: expected a mapping of target name to its params")
+    targets = []
+    for name, body in bodies.items():
+        _keys(f"{where}: target {name!r}", body, _TARGET_KEYS, ("params",))
+        try:
+            params = space.validate(body["params"])
+        except (ValueError, TypeError) as err:
+            raise ValueError(f"{where}: target {name!r}: {err}") from None
+        targets.append(Target(name, family, str(body.get("meaning", "")), params))
+    return space, tuple(targets)
 
 
 def families() -> tuple[str, ...]:

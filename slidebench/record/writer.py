@@ -303,7 +303,12 @@ class Recorder:
             return
         self._path = self.directory / f"{key[0]}-{key[1]:08d}.mcap"
         tmp = self._path.with_name(self._path.name + ".tmp")
-        stale = [p for p in (self._path, tmp) if p.is_file()]
+        resume = self._path.with_name(self._path.name + ".resume")
+        if tmp.is_file() and not resume.is_file():
+            # an unfinished file may be the only copy of its episodes: moved aside, since the
+            # new file is written to the .tmp name (a kill while copying leaves it to read again)
+            os.replace(tmp, resume)
+        stale = [p for p in (self._path, resume) if p.is_file()]
         if stale:
             for header, messages in raw_episodes(stale[0], warn=False):
                 if header.phase == context.phase and header.iteration < context.iteration:
@@ -312,10 +317,9 @@ class Recorder:
                     self._recorded += 1
         if self._carry:
             self._open()     # the .tmp now holds the kept episodes, before anything is deleted
-        elif tmp.is_file():
-            tmp.unlink()
-        if self._path.is_file():
-            self._path.unlink()
+        for old in (tmp, resume, self._path):
+            if old.is_file() and not (old == tmp and self._file is not None):
+                old.unlink()
 
     def _open(self) -> RecordFile:
         if self._file is None:

@@ -17,7 +17,7 @@ from typing import Any
 
 import yaml
 
-from slidebench.config import build
+from slidebench.config import UniqueKeyLoader, build
 
 LAUNCHERS = ("local", "slurm", "debug")
 FILE_KEYS = ("description", "methods", "tasks", "seeds", "axes", "overrides", "defaults")
@@ -108,28 +108,13 @@ def _choices(values: Sequence[Any]) -> str:
     return ", ".join(str(v) for v in values)
 
 
-class _UniqueKeyLoader(yaml.SafeLoader):
-    """YAML's safe loader, except that a key given twice in one mapping is an error (plain YAML
-    keeps the last one silently, so a second `seeds:` would replace the first unseen)."""
-
-    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
-        seen = set()
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=deep)
-            if key in seen:
-                raise yaml.constructor.ConstructorError(
-                    None, None, f"key {key!r} given twice", key_node.start_mark)
-            seen.add(key)
-        return super().construct_mapping(node, deep=deep)
-
-
 def _read(path: Path) -> dict[str, Any]:
     if not path.is_file():
         known = sorted(str(p.relative_to(Path.cwd()) if p.is_relative_to(Path.cwd()) else p)
                        for p in sweeps_dir().glob("*.yaml"))
         raise SweepError(f"sweep file {str(path)!r} not found; the sweeps: {_choices(known)}")
     try:
-        data = yaml.load(path.read_text(), Loader=_UniqueKeyLoader)
+        data = yaml.load(path.read_text(), Loader=UniqueKeyLoader)
     except yaml.YAMLError as err:
         raise SweepError(f"{path}: not valid YAML ({err})") from None
     if not isinstance(data, dict):
