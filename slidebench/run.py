@@ -8,7 +8,9 @@ The run directory holds everything the run wrote and nothing is written outside 
                   `pretrained=PATH`; a run that started from `pretrained` skills writes none)
   checkpoint.pt   networks, optimisers, replay, RNG states and loop counters (resume exactly)
   recordings/     MCAP trajectories: evaluation rounds and pre-training samples (slidebench/record)
-  status.json     written last: {"state": "complete", "code": <git commit>, ...}
+  status.json     written last: {"state": "complete", "code": <git commit>, "code_history":
+                  [every commit that worked on the run, when resumed under newer code],
+                  "compile_fallbacks": [learner functions that ran eagerly: compiling failed], ...}
 A complete run is not repeated; a partial one resumes from its checkpoint. Either only under the
 config it was made with: another config for the same run directory is an error naming the keys.
 `pretrain_only=true` stops after pre-training (skills.pt written, no eval rows): a sweep's shared
@@ -42,6 +44,7 @@ from slidebench.envs.tabletop import EPISODE_STEPS
 from slidebench.loop import Budget, Loop
 from slidebench.methods.protocol import EnvInfo, Method
 from slidebench.record import check_record_config, recorder_from_config
+from slidebench.sac import compile_fallbacks
 
 EVAL_COLUMNS = ("iteration", "average_return", "std_return", "episodes")
 TOP_LEVEL = {"method", "budget", "task", "seed", "device", "compile", "threads", "run_dir", "results_dir",
@@ -206,12 +209,15 @@ def run(cfg: Mapping[str, Any]) -> Path:
         return path
     setup_torch(cfg)
     started = time.time()
+    fallbacks_before = len(compile_fallbacks())
     pretrain_only = cfg.get("pretrain_only", False)
     if pretrain_only:   # the loop ends right after the stage boundary (one eval, dropped)
         budget = dataclasses.replace(budget, target_iters=0)
     bar = tqdm(total=budget.pretrain_iters + budget.target_iters, disable=not cfg["progress"],
                desc=f"{cfg['method']['name']} {cfg['task']} seed{cfg['seed']}", unit="it")
     last_eval: dict[str, float] = {}
+    code = code_version()
+    codes = [code]     # every code version that worked on this run, oldest first
 
     def on_eval(iteration: int, returns: list[float]) -> None:
         if pretrain_only:
@@ -234,6 +240,7 @@ def run(cfg: Mapping[str, Any]) -> Path:
             atomic_write(rundir.skills, lambda f: torch.save(skills, f))
         state = {"method": loop.method.state_dict(), "loop": loop.rng_state(),
                  "torch_rng": torch.get_rng_state(),
+                 "code": codes,
                  "rows": {"eval": rundir.rows(rundir.eval_csv),
                           "metrics": rundir.rows(rundir.metrics)}}
         atomic_write(rundir.checkpoint, lambda f: torch.save(state, f))
@@ -244,6 +251,7 @@ def run(cfg: Mapping[str, Any]) -> Path:
     atomic_write(path / "config.yaml", OmegaConf.to_yaml(OmegaConf.create(dict(cfg))).encode())
     if rundir.checkpoint.is_file():
         state = torch.load(rundir.checkpoint, weights_only=False)
+        codes = list(dict.fromkeys([*state.get("code", []), code]))
         loop.method.load_state_dict(state["method"])
         loop.load_rng_state(state["loop"])
         torch.set_rng_state(state["torch_rng"])
@@ -258,15 +266,15 @@ def run(cfg: Mapping[str, Any]) -> Path:
             loop.method.load_skills(torch.load(cfg["pretrained"], weights_only=False))
             loop.state.phase = "target"
             bar.update(budget.pretrain_iters)
-    code = code_version()
-    rundir.write_status("running", family=family_of(cfg["task"]), code=code)
+    rundir.write_status("running", family=family_of(cfg["task"]), code=code, code_history=codes)
     loop.run(progress=lambda steps, _m: bar.update(steps))
     bar.close()
     if recorder is not None:
         recorder.close()
     on_checkpoint()
     rundir.write_status("complete", seconds=round(time.time() - started, 1),
-                        final_return=last_eval.get("eval"), code=code)
+                        final_return=last_eval.get("eval"), code=code, code_history=codes,
+                        compile_fallbacks=compile_fallbacks()[fallbacks_before:])
     return path
 
 

@@ -186,6 +186,15 @@ def _use_repo_inductor_cache() -> None:
         os.environ[_CACHE_VARIABLE] = str(_INDUCTOR_CACHE)
 
 
+_FALLBACKS: list[str] = []
+
+
+def compile_fallbacks() -> list[str]:
+    """Every compile failure of this process so far (function and error), oldest first: a run
+    records them in its status.json, since eager and compiled runs differ in float rounding."""
+    return list(_FALLBACKS)
+
+
 class CompiledOrEager:
     """Calls `fn` compiled as one graph, or eagerly; a failed compile warns and falls back.
 
@@ -230,6 +239,8 @@ class CompiledOrEager:
             except Exception as exc:  # any failure to compile means: run eagerly
                 warnings.warn(f"torch.compile failed, running the update eagerly: {exc!r}",
                               RuntimeWarning, stacklevel=2)
+                _FALLBACKS.append(f"{getattr(self._eager, '__qualname__', self._eager)}: "
+                                  f"{exc!r}"[:300])
                 self._fn = self._eager
                 out = self._eager(*args)
             self._verified = True

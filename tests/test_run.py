@@ -34,6 +34,7 @@ def test_slide_run_writes_the_run_directory(tmp_path: Path, run_config, task: st
     status = json.loads((path / "status.json").read_text())
     assert status["state"] == "complete"
     assert re.fullmatch(r"[0-9a-f]{40}(-dirty)?|slidebench \S+", status["code"]), status["code"]
+    assert status["code_history"] == [status["code"]] and status["compile_fallbacks"] == []
     for name in ("config.yaml", "checkpoint.pt", "skills.pt", "metrics.jsonl"):
         assert (path / name).is_file(), name
     phases = {json.loads(line)["phase"] for line in (path / "metrics.jsonl").open()}
@@ -65,14 +66,17 @@ def test_same_seed_same_curve_and_resume_matches(tmp_path: Path, run_config,
         plain_run(self, progress)
 
     monkeypatch.setattr(Loop, "run", crashing)
+    monkeypatch.setattr("slidebench.run.code_version", lambda: "an-older-commit")
     with pytest.raises(_Crash):
         run(run_config(f"run_dir={tmp_path / 'c'}", *TINY))
-    monkeypatch.setattr(Loop, "run", plain_run)
+    monkeypatch.undo()
     assert 0 < len(pd.read_csv(tmp_path / "c" / "eval.csv")) < len(pd.read_csv(first / "eval.csv"))
     run(run_config(f"run_dir={tmp_path / 'c'}", *TINY))
     resumed = pd.read_csv(tmp_path / "c" / "eval.csv")
     assert pd.read_csv(first / "eval.csv").equals(resumed)
     assert (first / "metrics.jsonl").read_text() == (tmp_path / "c" / "metrics.jsonl").read_text()
+    status = json.loads((tmp_path / "c" / "status.json").read_text())
+    assert status["code_history"] == ["an-older-commit", status["code"]]   # resumed by newer code
 
 
 def test_a_run_directory_holds_one_config(tmp_path: Path, run_config) -> None:

@@ -280,3 +280,23 @@ def test_compiled_graphs_go_to_the_checkout_cache_unless_the_user_chose_one(
     monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", "/somewhere/of/my/own")
     sac.CompiledOrEager(lambda x: x, compile=True)
     assert os.environ["TORCHINDUCTOR_CACHE_DIR"] == "/somewhere/of/my/own"
+
+
+def test_a_failed_compile_runs_eagerly_and_is_recorded(monkeypatch: pytest.MonkeyPatch) -> None:
+    """No C++ compiler, an unsupported op: the learner keeps working eagerly, warns, and the run
+    can record it (eager and compiled runs differ in float rounding)."""
+    from slidebench import sac
+
+    def broken(fn, **_kw):
+        def call(*_args):
+            raise RuntimeError("no C++ compiler here")
+        return call
+
+    monkeypatch.setattr(torch, "compile", broken)
+    before = len(sac.compile_fallbacks())
+    add_one = sac.CompiledOrEager(lambda x: x + 1, compile=True)
+    with pytest.warns(RuntimeWarning, match="no C\\+\\+ compiler here"):
+        assert float(add_one(torch.ones(1))) == 2.0
+    assert not add_one.compiled and float(add_one(torch.ones(1))) == 2.0
+    new = sac.compile_fallbacks()[before:]
+    assert len(new) == 1 and "no C++ compiler here" in new[0]

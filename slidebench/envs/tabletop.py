@@ -248,6 +248,10 @@ class TabletopTask(composer.Task, abc.ABC):
         for _ in range(3):
             mujoco.mj_step(m, d, nstep=200)
             d.qvel[:] = 0
+        # leave the clock and the solver's warm start as a reset does, so that the first episode
+        # of a fresh env (a new run, or one resumed from a checkpoint) starts like every other
+        d.time = 0.0
+        d.qacc_warmstart[:] = 0
         return d.qpos[ids["arm_qpos"]].copy()
 
     def _draw_params(self) -> Params:
