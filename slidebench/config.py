@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any, Literal, TypeVar
 
 import yaml
@@ -77,6 +77,20 @@ def _check(where: str, value: Any, annotation: Any) -> Any:
             raise ValueError(f"{where}: got {value!r}, expected a string")
         return value
     return value
+
+
+def check_keys(where: str, raw: Any, allowed: Sequence[str], required: Sequence[str] = ()) -> None:
+    """ValueError naming `where` unless `raw` is a mapping with only `allowed` keys and every
+    `required` one (for the project's YAML files; dataclass sections go through `build`)."""
+    if not isinstance(raw, Mapping):
+        raise ValueError(f"{where}: expected a mapping with keys {', '.join(allowed)}, got {raw!r}")
+    unknown = sorted(set(raw) - set(allowed), key=str)
+    if unknown:
+        raise ValueError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; allowed: "
+                         f"{', '.join(allowed)}")
+    missing = [k for k in required if k not in raw]
+    if missing:
+        raise ValueError(f"{where}: missing key(s) {', '.join(missing)}")
 
 
 def build(cls: type[T], mapping: Mapping[str, Any] | None, where: str) -> T:

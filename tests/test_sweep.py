@@ -215,8 +215,8 @@ def test_bad_command_line_fails_before_anything_runs(tmp_path: Path, words: list
 
 
 BAD_FILES = [
-    ({"metods": ["slide"]}, "unknown sweep key.*metods; valid: description, methods"),
-    ({"defaults": {"scale": "smoke", "lancher": "debug"}}, "unknown key.*defaults.lancher"),
+    ({"metods": ["slide"]}, r"unknown key\(s\) 'metods'; allowed: description, methods"),
+    ({"defaults": {"scale": "smoke", "lancher": "debug"}}, r"defaults: unknown key\(s\) 'lancher'"),
     ({"defaults": "smoke"}, "defaults: expected a mapping"),
     ({"tasks": "TidyEnv-Q"}, "unknown target task 'TidyEnv-Q'"),
     ({"seeds": None}, "the grid needs seeds"),

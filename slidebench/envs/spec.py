@@ -17,7 +17,7 @@ from typing import Any, Literal
 import numpy as np
 import yaml
 
-from slidebench.config import UniqueKeyLoader
+from slidebench.config import UniqueKeyLoader, check_keys
 
 Params = dict[str, Any]
 
@@ -122,25 +122,12 @@ _FILE_KEYS = ("family", "parameters", "targets")
 _TARGET_KEYS = ("meaning", "params")
 
 
-def _keys(where: str, raw: Any, allowed: tuple[str, ...], required: tuple[str, ...]) -> None:
-    """ValueError naming `where` unless `raw` is a mapping of only `allowed` keys with `required`."""
-    if not isinstance(raw, Mapping):
-        raise ValueError(f"{where}: expected a mapping with keys {', '.join(allowed)}, got {raw!r}")
-    unknown = sorted(set(raw) - set(allowed))
-    if unknown:
-        raise ValueError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; allowed: "
-                         f"{', '.join(allowed)}")
-    missing = [k for k in required if k not in raw]
-    if missing:
-        raise ValueError(f"{where}: missing key(s) {', '.join(missing)}")
-
-
 def _parse_parameter(where: str, raw: Any) -> Parameter:
     kind = raw.get("kind") if isinstance(raw, Mapping) else None
     if kind not in _PARAMETER_KEYS:
         raise ValueError(f"{where}: kind {kind!r}; allowed: 'categorical', 'continuous'")
     allowed = _PARAMETER_KEYS[kind]
-    _keys(where, raw, allowed, tuple(k for k in allowed if k != "unit"))
+    check_keys(where, raw, allowed, tuple(k for k in allowed if k != "unit"))
     name, meaning, unit = str(raw["name"]), str(raw["meaning"]), str(raw.get("unit", "-"))
     if kind == "categorical":
         choices = raw["choices"]
@@ -170,7 +157,7 @@ def _load(family: str) -> tuple[TaskSpace, tuple[Target, ...]]:
         raw = yaml.load(path.read_text(), Loader=UniqueKeyLoader)
     except yaml.YAMLError as err:
         raise ValueError(f"{where}: not valid YAML ({err})") from None
-    _keys(where, raw, _FILE_KEYS, ("parameters",))
+    check_keys(where, raw, _FILE_KEYS, ("parameters",))
     if not isinstance(raw["parameters"], list) or not raw["parameters"]:
         raise ValueError(f"{where}: parameters: expected a non-empty list")
     parameters = tuple(
@@ -186,7 +173,7 @@ def _load(family: str) -> tuple[TaskSpace, tuple[Target, ...]]:
         raise ValueError(f"{where}: targets: expected a mapping of target name to its params")
     targets = []
     for name, body in bodies.items():
-        _keys(f"{where}: target {name!r}", body, _TARGET_KEYS, ("params",))
+        check_keys(f"{where}: target {name!r}", body, _TARGET_KEYS, ("params",))
         try:
             params = space.validate(body["params"])
         except (ValueError, TypeError) as err:

@@ -17,7 +17,7 @@ from typing import Any
 
 import yaml
 
-from slidebench.config import UniqueKeyLoader, build
+from slidebench.config import UniqueKeyLoader, build, check_keys
 
 LAUNCHERS = ("local", "slurm", "debug")
 FILE_KEYS = ("description", "methods", "tasks", "seeds", "axes", "overrides", "defaults")
@@ -117,19 +117,12 @@ def _read(path: Path) -> dict[str, Any]:
         data = yaml.load(path.read_text(), Loader=UniqueKeyLoader)
     except yaml.YAMLError as err:
         raise SweepError(f"{path}: not valid YAML ({err})") from None
-    if not isinstance(data, dict):
-        raise SweepError(f"{path}: expected a mapping with keys {_choices(FILE_KEYS)}, got {data!r}")
-    unknown = sorted(set(data) - set(FILE_KEYS))
-    if unknown:
-        raise SweepError(f"{path}: unknown sweep key(s) {_choices(unknown)}; valid: {_choices(FILE_KEYS)}")
-    defaults = data.get("defaults") or {}
-    if not isinstance(defaults, dict):
-        raise SweepError(f"{path}: defaults: expected a mapping, got {defaults!r}")
-    unknown = sorted(set(defaults) - set(DEFAULT_KEYS))
-    if unknown:
-        raise SweepError(f"{path}: unknown key(s) defaults.{', defaults.'.join(unknown)}; "
-                         f"valid: {_choices(DEFAULT_KEYS)}")
-    return data
+    try:
+        check_keys(str(path), data, FILE_KEYS)
+        check_keys(f"{path}: defaults", data.get("defaults") or {}, DEFAULT_KEYS)
+    except ValueError as err:
+        raise SweepError(str(err)) from None
+    return dict(data)
 
 
 def _string_list(where: str, value: Any) -> tuple[str, ...]:
