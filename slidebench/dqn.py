@@ -1,7 +1,8 @@
 """Double DQN (van Hasselt et al. 2016): SLIDE's high-level policy pi_h(z|s) over K skills.
 
-Each high-level step picks one skill index z; the learnt skill then runs for its fixed horizon and
-the transition (s, z, summed reward, s', discount) goes to replay. The Q-network is the same
+At every environment step pi_h picks one skill index z, whose skill policy then takes that one
+step (paper, "Background": pi_h selects a skill at each time step); the transition
+(s, z, r, s', discount) goes to replay. The Q-network is the same
 object-centric encoder as the skills' networks plus an MLP head with one output per skill.
 Double DQN picks the next action with the online network and evaluates it with the target
 network, which removes most of Q-learning's overestimation.

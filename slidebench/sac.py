@@ -1,8 +1,11 @@
 """Soft actor-critic (Haarnoja et al. 2018), optionally conditioned on a discrete skill z.
 
 The low-level skills of SLIDE are one SAC agent whose actor and critics see the one-hot skill index
-concatenated to the encoded observation (K = 0 gives plain, unconditioned SAC). Actions live in
-[-1, 1] through a tanh-squashed Gaussian; the entropy temperature is learnt towards -act_dim.
+concatenated to the encoded observation (K = 0 gives plain, unconditioned SAC). The policy's actions
+live in [-1, 1] through a tanh-squashed Gaussian; with `action_bounds` (the env's action spec)
+`act` returns and `update` takes actions in those bounds, mapped affinely (TidyEnv's finger command
+is in [0, 1]: unmapped, half of the policy's range would clip to "fully open"). The entropy
+temperature is learnt towards -act_dim.
 
 The update is written functionally so that it can be compiled as one graph (PERFORMANCE_NOTES:
 `torch.optim` always breaks the graph). All trainable numbers -- actor, twin critics and
@@ -326,7 +329,8 @@ class SACLearner:
     """
 
     def __init__(
-        self, layout: ObsLayout, act_dim: int, n_skills: int, cfg: SACConfig, seed: int
+        self, layout: ObsLayout, act_dim: int, n_skills: int, cfg: SACConfig, seed: int,
+        action_bounds: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
         self.layout = layout
         self.act_dim = act_dim
@@ -358,6 +362,15 @@ class SACLearner:
         self._update_gen = torch.Generator(self.device).manual_seed(int(update_seed))
         self._act_gen = torch.Generator(self.device).manual_seed(int(act_seed))
         self._skill_ids = torch.arange(n_skills, device=self.device)
+        self._bounds: tuple[Tensor, Tensor] | None = None
+        if action_bounds is not None:
+            low, high = (np.broadcast_to(np.asarray(b, np.float32), (act_dim,)).copy()
+                         for b in action_bounds)
+            if not (low < high).all():
+                raise ValueError(f"action_bounds: need low < high, got {low} and {high}")
+            if not ((low == -1.0).all() and (high == 1.0).all()):   # [-1, 1]: nothing to map
+                self._bounds = (torch.as_tensor(low, device=self.device),
+                                torch.as_tensor(high, device=self.device))
         self._update_fn = CompiledOrEager(self._update, cfg.compile)
         self._act_fn = CompiledOrEager(self._act, cfg.compile, grad=False)
 
@@ -401,7 +414,11 @@ class SACLearner:
         else:
             noise = torch.as_tensor(rng.standard_normal(shape), dtype=torch.float32,
                                     device=self.device)
-        return self._act_fn(self._theta[:self._actor.size], obs, skill, noise).cpu().numpy()
+        action = self._act_fn(self._theta[:self._actor.size], obs, skill, noise)
+        if self._bounds is not None:
+            low, high = self._bounds
+            action = low + (action + 1.0) * 0.5 * (high - low)
+        return action.cpu().numpy()
 
     def _act(self, actor_theta: Tensor, obs: Tensor, skill: Tensor | None, noise: Tensor
              ) -> Tensor:
@@ -429,9 +446,13 @@ class SACLearner:
                 raise ValueError(f"skill indices must lie in [0, {self.n_skills})")
         self._step += 1
         adam = adam_scalars(self._step, self.cfg.lr, self.cfg.betas).to(self.device)
+        action = batch["action"].to(self.device)
+        if self._bounds is not None:   # back to the policy's [-1, 1]
+            low, high = self._bounds
+            action = (action - low) * (2.0 / (high - low)) - 1.0
         out = self._update_fn(
             self._theta, self._target, self._exp_avg, self._exp_avg_sq, adam,
-            obs, batch["action"].to(self.device), batch["reward"].to(self.device),
+            obs, action, batch["reward"].to(self.device),
             batch["next_obs"].to(self.device), batch["discount"].to(self.device), skill, noise,
         )
         self._theta, self._target, self._exp_avg, self._exp_avg_sq, metrics = out

@@ -288,3 +288,29 @@ def test_dads_reward_is_positive_for_the_skill_whose_dynamics_fit() -> None:
     assert (r_own > 0).all() and (r_other < 0).all()
     assert float(r_own.max()) <= math.log(2) + 1e-6
     assert metrics.keys() >= {"dads/loss", "dads/reward"} and metrics["dads/reward"] > 0
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_actions_stay_within_the_envs_bounds(run_config, method: str) -> None:
+    """TidyEnv's finger command lies in [0, 1] where the arm's lie in [-1, 1]: every method acts
+    within the env's own bounds and uses both halves of the finger's range (unmapped [-1, 1]
+    actions would send "fully open" for all of the lower half)."""
+    cfg = run_config("task=TidyEnv-B", *tiny(run_config, method))
+    actions: list[np.ndarray] = []
+
+    class Watch:
+        def on_episode_start(self, *_args: Any) -> None: ...
+
+        def on_step(self, _env: Any, action: np.ndarray, *_args: Any) -> None:
+            actions.append(np.asarray(action))
+
+        def on_episode_end(self, *_args: Any) -> None: ...
+
+    loop = loop_module.Loop(lambda info: methods.get(method)(info, cfg["method"], 0), "TidyEnv-B", 0,
+                            loop_module.Budget(40, 40, 20, 1, 10**9), lambda *a: None,
+                            lambda *a: None, lambda: None, observers=[Watch()])
+    loop.run()
+    spec = loop.target_env.action_spec()
+    taken = np.stack(actions)
+    assert (taken >= spec.minimum).all() and (taken <= spec.maximum).all()
+    assert (taken[:, 3] < 0.5).any() and (taken[:, 3] > 0.5).any()

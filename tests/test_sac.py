@@ -300,3 +300,32 @@ def test_a_failed_compile_runs_eagerly_and_is_recorded(monkeypatch: pytest.Monke
     assert not add_one.compiled and float(add_one(torch.ones(1))) == 2.0
     new = sac.compile_fallbacks()[before:]
     assert len(new) == 1 and "no C++ compiler here" in new[0]
+
+
+def test_action_bounds_map_the_policy_range_onto_the_envs() -> None:
+    """TidyEnv's finger command lies in [0, 1]: a learner given those bounds acts within them and
+    learns from them exactly as a [-1, 1] learner does from the mapped actions."""
+    layout = ObsLayout(gripper_dim=4, n_slots=3, object_dim=8)   # the TidyEnv layout
+    low, high = np.array([-1, -1, -1, 0], np.float32), np.ones(4, np.float32)
+    cfg = SACConfig(hidden=32, batch_size=32)
+    bounded = SACLearner(layout, 4, 2, cfg, seed=3, action_bounds=(low, high))
+    plain = SACLearner(layout, 4, 2, cfg, seed=3)
+    untouched = SACLearner(layout, 4, 2, cfg, seed=3, action_bounds=(-np.ones(4), np.ones(4)))
+    rng = np.random.default_rng(0)
+    obs = rng.standard_normal((5, layout.flat_dim)).astype(np.float32)
+    a_plain = plain.act_batch(obs, [0, 1, 0, 1, 0], deterministic=False, rng=np.random.default_rng(1))
+    a_bounded = bounded.act_batch(obs, [0, 1, 0, 1, 0], deterministic=False, rng=np.random.default_rng(1))
+    np.testing.assert_allclose(a_bounded, low + (a_plain + 1) / 2 * (high - low), atol=1e-6)
+    assert (a_bounded[:, 3] >= 0).all() and (a_bounded <= 1).all()
+    policy_actions = torch.rand(32, 4) * 2 - 1
+    batch = {"obs": torch.randn(32, layout.flat_dim), "reward": torch.randn(32),
+             "next_obs": torch.randn(32, layout.flat_dim), "discount": torch.ones(32),
+             "skill": torch.from_numpy(rng.integers(2, size=32))}
+    plain.update({**batch, "action": policy_actions})
+    untouched.update({**batch, "action": policy_actions})
+    env_actions = torch.as_tensor(low) + (policy_actions + 1) / 2 * torch.as_tensor(high - low)
+    bounded.update({**batch, "action": env_actions})
+    for key in ("actor", "critics"):
+        for name, value in plain.state_dict()[key].items():
+            torch.testing.assert_close(bounded.state_dict()[key][name], value, rtol=0, atol=1e-6)
+            assert torch.equal(untouched.state_dict()[key][name], value)   # [-1, 1]: bit for bit

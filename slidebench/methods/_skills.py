@@ -215,7 +215,7 @@ class SkillMethod(SkillActing):
         k = check_n_skills(n_skills)
         seeds = [int(s) for s in np.random.SeedSequence(seed).generate_state(3)]
         self.info, self.n_skills, self.stage = info, k, stage
-        self.skills = SACLearner(info.layout, info.act_dim, k, sac, seeds[0])
+        self.skills = SACLearner(info.layout, info.act_dim, k, sac, seeds[0], info.action_bounds)
         self.hierarchy = SkillHierarchy(info, self.skills, k, dqn, stage, seeds[1])
         self.rng = np.random.default_rng(seeds[2])
         self.objective = objective

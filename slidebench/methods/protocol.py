@@ -33,6 +33,11 @@ class EnvInfo:
     space: TaskSpace
     horizon: int
 
+    @property
+    def action_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(low, high) of the env's actions: `act` returns actions within them."""
+        return self.action_low, self.action_high
+
 
 @dataclass(frozen=True)
 class Transition:

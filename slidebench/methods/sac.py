@@ -40,7 +40,8 @@ class Sac:
             raise ValueError("method.stage.finetune_skills: sac has no pre-trained policy to "
                              "freeze; false would leave it untrained")
         seeds = [int(s) for s in np.random.SeedSequence(seed).generate_state(2)]
-        self.agent = SACLearner(info.layout, info.act_dim, 0, sections["sac"], seeds[0])
+        self.agent = SACLearner(info.layout, info.act_dim, 0, sections["sac"], seeds[0],
+                                info.action_bounds)
         self.rng = np.random.default_rng(seeds[1])
         self.trainer = SACTrainer(self.agent, stage, self.rng, prefix="sac/")
 

@@ -62,7 +62,8 @@ class Slide(SkillActing):
                              "positive integer (episodes kept for q and g)")
         seeds = [int(s) for s in np.random.SeedSequence(seed).generate_state(5)]
         self.info = info
-        self.skills = SACLearner(info.layout, info.act_dim, k, sections["sac"], seeds[0])
+        self.skills = SACLearner(info.layout, info.act_dim, k, sections["sac"], seeds[0],
+                                 info.action_bounds)
         self.generator = GeneratorLearner(info.space, k, sections["generator_learner"], seeds[1])
         self.discriminator = DiscriminatorLearner(info.layout, info.act_dim, k,
                                                   sections["discriminator"], seeds[2])
