@@ -8,6 +8,7 @@ ValueError that names the full key and the allowed keys or type, before any comp
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import types
 import typing
@@ -76,6 +77,17 @@ def _check(where: str, value: Any, annotation: Any) -> Any:
         if not isinstance(value, str):
             raise ValueError(f"{where}: got {value!r}, expected a string")
         return value
+    return value
+
+
+def positive_int(text: str) -> int:
+    """argparse type for the command lines: an integer of at least 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"got {text!r}, expected a positive integer")
     return value
 
 

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from slidebench.config import positive_int
 from slidebench.envs.oracle import oracle
 from slidebench.envs.registry import make_env
 from slidebench.envs.spec import targets
@@ -35,7 +36,7 @@ def uniform_policy(spec: Any, rng: np.random.Generator) -> Callable[[Any], np.nd
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument("--episodes", type=positive_int, default=10)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     print(f"{'target':<11} {'oracle mean ± std':>20} {'random mean':>12} {'s':>6}")

@@ -491,3 +491,37 @@ def test_resumed_run_records_each_episode_once(tmp_path: Path, run_config) -> No
     run(_stub_config(run_config, *TINY, f"run_dir={mid}"))
     assert _fingerprint(mid) == _fingerprint(whole)
     assert not list((mid / "recordings").glob("*.tmp"))
+
+
+def test_bad_recordings_filters_and_options_are_named_before_any_work(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    from slidebench.record import schema
+
+    junk = tmp_path / "junk.mcap"
+    junk.write_text("hello\n")
+    with pytest.raises(ValueError, match="junk.mcap: not an MCAP recording"):
+        read_episodes(junk)
+    (tmp_path / "cut" / "empty.mcap").parent.mkdir()
+    (tmp_path / "cut" / "empty.mcap").write_bytes(b"")      # cut at its very start: no episodes
+    with pytest.warns(RuntimeWarning):
+        assert read_episodes(tmp_path / "cut") == []
+    tmp, _ = _file_offsets(tmp_path / "rec")
+    with pytest.raises(ValueError, match="phase: got 'pretrian', expected 'pretrain' or 'target'"):
+        read_episodes(tmp, phase="pretrian")
+    with pytest.warns(RuntimeWarning):
+        episodes = read_episodes(tmp)
+    assert episodes and all(e.skill is None for e in episodes)   # target stage: no single z
+    monkeypatch.setattr(schema, "FORMAT_VERSION", "99")
+    other, _ = _file_offsets(tmp_path / "v99")
+    monkeypatch.undo()
+    with pytest.raises(ValueError, match="recording format version '99'; this checkout reads "
+                                         "version '1'"):
+        read_episodes(other)
+    # the replay command checks its options before reading or rendering anything
+    with pytest.raises(SystemExit, match="--out: unknown format '.avi'"):
+        main([str(tmp_path / "does-not-exist"), "--out", "x.avi"])
+    for bad in (["--size", "320"], ["--camera", "foo"], ["--every", "0"]):
+        with pytest.raises(SystemExit) as exit_:
+            main([str(tmp), "--out", str(tmp_path / "x.png"), *bad])
+        assert exit_.value.code == 2, bad
+    assert "--size: got '320', expected WIDTHxHEIGHT" in capsys.readouterr().err

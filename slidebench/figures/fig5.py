@@ -26,9 +26,10 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch, Rectangle
 
+from slidebench.config import positive_int
 from slidebench.envs.objects import CATEGORY_RGBA
 from slidebench.record import RecordedEpisode, read_episodes
-from slidebench.record.replay import SceneRestorer, render_episode
+from slidebench.record.replay import CAMERAS, SceneRestorer, render_episode
 
 NAME = "fig5"
 BLOCK_GREY = "0.85"
@@ -134,9 +135,9 @@ def main(argv: list[str] | None = None) -> int:
                                 description=__doc__.splitlines()[0])
     p.add_argument("run_dirs", nargs="+", type=Path, help="run directories (one row each)")
     p.add_argument("--out", type=Path, default=Path("paper"), help="output folder (default: paper/)")
-    p.add_argument("--skills", type=int, default=4, help="skills (grey blocks) per run")
-    p.add_argument("--tile", type=int, default=160, help="tile size in pixels")
-    p.add_argument("--camera", default="overview", help="overview | top")
+    p.add_argument("--skills", type=positive_int, default=4, help="skills (grey blocks) per run")
+    p.add_argument("--tile", type=positive_int, default=160, help="tile size in pixels")
+    p.add_argument("--camera", default="overview", choices=CAMERAS)
     args = p.parse_args(argv)
     path = build(args.run_dirs, args.out, args.skills, args.tile, args.camera)
     print(f"wrote {path}")

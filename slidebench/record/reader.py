@@ -159,15 +159,41 @@ def _matches(value: Any, wanted: Any) -> bool:
     return value == wanted
 
 
+_MCAP_MAGIC = b"\x89MCAP0\r\n"
+_PHASES = ("pretrain", "target")
+
+
 def _files(path: Path) -> list[Path]:
     if path.is_dir():
         found = sorted({*path.rglob("*.mcap"), *path.rglob("*.mcap.tmp")})
         if not found:
             raise FileNotFoundError(f"no .mcap recordings under {path}")
-        return found
-    if not path.is_file():
+    elif not path.is_file():
         raise FileNotFoundError(f"no recording at {path}")
-    return [path]
+    else:
+        found = [path]
+    for file in found:
+        with open(file, "rb") as f:
+            head = f.read(len(_MCAP_MAGIC))
+        if not _MCAP_MAGIC.startswith(head):   # a shorter head is a file cut at its very start
+            raise ValueError(f"{file}: not an MCAP recording (it starts with {head!r})")
+    return found
+
+
+def _check_filters(filters: dict[str, Any]) -> None:
+    """TypeError for an unknown filter, ValueError for a phase no episode can have (a typo would
+    otherwise match nothing, silently)."""
+    unknown = sorted(set(filters) - set(FILTERS))
+    if unknown:
+        raise TypeError(f"unknown filter(s) {', '.join(unknown)}; allowed: {', '.join(FILTERS)}")
+    if "phase" in filters:
+        wanted = filters["phase"]
+        values = wanted if isinstance(wanted, Collection) and not isinstance(wanted, str) else [wanted]
+        bad = [v for v in values if v not in _PHASES]
+        if bad:
+            raise ValueError(f"phase: got {', '.join(map(repr, bad))}, expected "
+                             f"{' or '.join(map(repr, _PHASES))} (evaluation episodes are phase "
+                             "'target' with evaluation=True)")
 
 
 def read_episodes(path: str | Path, **filters: Any) -> list[RecordedEpisode]:
@@ -178,9 +204,7 @@ def read_episodes(path: str | Path, **filters: Any) -> list[RecordedEpisode]:
     pre-training z), iteration, phase ("pretrain" | "target"), evaluation, index, task, family,
     run, method. A truncated file yields its complete episodes with a RuntimeWarning.
     """
-    unknown = sorted(set(filters) - set(FILTERS))
-    if unknown:
-        raise TypeError(f"unknown filter(s) {', '.join(unknown)}; allowed: {', '.join(FILTERS)}")
+    _check_filters(filters)
     episodes = []
     for file in _files(Path(path)):
         metadata: dict[str, str] = {}
@@ -188,6 +212,10 @@ def read_episodes(path: str | Path, **filters: Any) -> list[RecordedEpisode]:
             if kind == "metadata":
                 metadata = item
                 break
+        version = metadata.get("format_version")
+        if metadata and version != schema.FORMAT_VERSION:   # none: cut before it, no episodes
+            raise ValueError(f"{file}: recording format version {version!r}; this checkout reads "
+                             f"version {schema.FORMAT_VERSION!r} (record it again with this code)")
         decoders = _Decoders()
         for ordinal, (header, messages) in enumerate(raw_episodes(file, decoders=decoders)):
             skill = None if header.skill < 0 else int(header.skill)

@@ -23,6 +23,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from slidebench.config import positive_int
 from slidebench.envs.registry import make_env
 from slidebench.envs.tabletop import TabletopEnvironment
 from slidebench.record.reader import RecordedEpisode, read_episodes
@@ -82,9 +83,40 @@ def render_episode(episode: RecordedEpisode, steps: Sequence[int] | None = None,
     return np.stack(frames)
 
 
+CAMERAS = ("overview", "top")
+"""The cameras every tabletop scene defines (slidebench/envs/tabletop.py)."""
+_FORMATS = (".mp4", ".gif", ".png")
+
+
+def frame_size(text: str) -> tuple[int, int]:
+    """argparse type: WIDTHxHEIGHT -> (width, height)."""
+    width, _, height = text.partition("x")
+    try:
+        size = (int(width), int(height))
+    except ValueError:
+        size = (0, 0)
+    if min(size) < 1:
+        raise argparse.ArgumentTypeError(f"got {text!r}, expected WIDTHxHEIGHT, e.g. 320x240")
+    return size
+
+
+def check_out(out: Path) -> None:
+    """SystemExit naming `--out` unless frames can be written there (checked before rendering)."""
+    suffix = Path(out).suffix.lower()
+    if suffix not in _FORMATS:
+        raise SystemExit(f"--out: unknown format {Path(out).suffix!r}; use .mp4, .gif or .png")
+    if suffix == ".mp4":
+        try:
+            import imageio_ffmpeg  # noqa: F401
+        except ImportError:
+            raise SystemExit("writing .mp4 needs imageio-ffmpeg (pip install -e .[video]); "
+                             "or ask for a .gif or a .png strip") from None
+
+
 def write_frames(frames: np.ndarray, out: Path, fps: float) -> Path:
     """Write frames as .mp4 (imageio-ffmpeg), .gif (pillow) or a horizontal .png strip."""
     out = Path(out)
+    check_out(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     suffix = out.suffix.lower()
     if suffix == ".png":
@@ -97,12 +129,9 @@ def write_frames(frames: np.ndarray, out: Path, fps: float) -> Path:
         images = [Image.fromarray(f) for f in frames]
         images[0].save(out, save_all=True, append_images=images[1:], loop=0,
                        duration=int(round(1000 / fps)))
-    elif suffix == ".mp4":
-        try:
-            import imageio_ffmpeg
-        except ImportError:
-            raise SystemExit("writing .mp4 needs imageio-ffmpeg (pip install -e .[video]); "
-                             "or ask for a .gif or a .png strip") from None
+    else:
+        import imageio_ffmpeg
+
         height, width = frames.shape[1:3]
         writer = imageio_ffmpeg.write_frames(str(out), (width, height), fps=fps,
                                              macro_block_size=1, ffmpeg_log_level="error")
@@ -110,8 +139,6 @@ def write_frames(frames: np.ndarray, out: Path, fps: float) -> Path:
         for frame in frames:
             writer.send(np.ascontiguousarray(frame))
         writer.close()
-    else:
-        raise SystemExit(f"--out: unknown format {out.suffix!r}; use .mp4, .gif or .png")
     return out
 
 
@@ -136,14 +163,19 @@ def main(argv: Sequence[str] | None = None) -> Path | None:
     parser.add_argument("--out", type=Path, default=None, help=".mp4, .gif or .png (a strip)")
     parser.add_argument("--where", nargs="*", default=[], metavar="KEY=VALUE",
                         help="filters of read_episodes, e.g. phase=pretrain skill=3")
-    parser.add_argument("--every", type=int, default=1, help="render every k-th step")
-    parser.add_argument("--size", default="320x240", help="WIDTHxHEIGHT of each frame")
-    parser.add_argument("--camera", default="overview", help="overview | top")
+    parser.add_argument("--every", type=positive_int, default=1, help="render every k-th step")
+    parser.add_argument("--size", type=frame_size, default=(320, 240),
+                        help="WIDTHxHEIGHT of each frame (default 320x240)")
+    parser.add_argument("--camera", default="overview", choices=CAMERAS)
     parser.add_argument("--list", action="store_true", help="list the episodes and exit")
     args = parser.parse_args(argv)
+    if not args.list:
+        if args.out is None:
+            raise SystemExit("--out is required (clip.mp4, clip.gif or strip.png)")
+        check_out(args.out)
     try:
         episodes = read_episodes(args.path, **_filters(args.where))
-    except (FileNotFoundError, TypeError) as error:
+    except (FileNotFoundError, TypeError, ValueError) as error:
         raise SystemExit(f"error: {error}") from None
     if args.list:
         for i, e in enumerate(episodes):
@@ -153,14 +185,11 @@ def main(argv: Sequence[str] | None = None) -> Path | None:
     if not 0 <= args.episode < len(episodes):
         raise SystemExit(f"--episode {args.episode}: {len(episodes)} episode(s) match "
                          f"(0..{len(episodes) - 1}); see --list")
-    if args.out is None:
-        raise SystemExit("--out is required (clip.mp4, clip.gif or strip.png)")
-    width, _, height = args.size.partition("x")
+    width, height = args.size
     episode = episodes[args.episode]
-    steps = list(range(0, len(episode.states), max(1, args.every)))
-    frames = render_episode(episode, steps, height=int(height), width=int(width),
-                            camera=args.camera)
-    out = write_frames(frames, args.out, fps=1.0 / (episode.control_timestep * max(1, args.every)))
+    steps = list(range(0, len(episode.states), args.every))
+    frames = render_episode(episode, steps, height=height, width=width, camera=args.camera)
+    out = write_frames(frames, args.out, fps=1.0 / (episode.control_timestep * args.every))
     print(f"wrote {out} ({len(frames)} frames of episode {args.episode}: {episode.phase}, "
           f"iteration {episode.iteration}, skill {episode.skill})")
     return out

@@ -30,6 +30,8 @@ from foxglove_schemas_protobuf.FrameTransforms_pb2 import FrameTransforms
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 
+FORMAT_VERSION = "1"
+"""The recordings' layout version (file metadata `format_version`); the reader refuses others."""
 EPISODE_TOPIC = "/episode"
 STEP_TOPIC = "/step"
 SCENE_TOPIC = "/scene"

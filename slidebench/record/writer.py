@@ -47,7 +47,6 @@ from slidebench.record import schema
 from slidebench.record.reader import RawMessage, raw_episodes
 from slidebench.record.scene import SceneLayout, TransformEncoder, scene_update
 
-FORMAT_VERSION = "1"
 CHUNK_SIZE = 8 << 20          # larger than any episode: each episode is exactly one chunk
 EPISODE_GAP_NS = 1_000_000_000   # timeline gap between consecutive episodes of a file
 START_NS = 1_000_000_000      # first episode of a file starts at t = 1 s
@@ -77,7 +76,7 @@ class RecordFile:
         self._stream: BinaryIO = open(self.tmp, "wb")  # noqa: SIM115 (open until close())
         self._writer = McapWriter(self._stream, chunk_size=CHUNK_SIZE,
                                   compression=CompressionType.ZSTD)
-        self._writer.start(profile="", library=f"slidebench-record/{FORMAT_VERSION}")
+        self._writer.start(profile="", library=f"slidebench-record/{schema.FORMAT_VERSION}")
         self._channels = {}
         for topic in schema.TOPICS:
             schema_id = register_schema(self._writer, schema.MESSAGE_TYPES[topic])
@@ -143,9 +142,10 @@ class _Capture:
         self.xquat.append(self.data.xquat[self.layout.moving_bodies].copy())
 
     def episode_skill(self) -> int:
-        """z of a pre-training episode (its skill never changes); -1 when it varies or is none."""
+        """z of a pre-training episode (its skill never changes); -1 in the target stage (pi_h
+        picks a skill every step, even if greedy evaluation keeps picking one) or without skills."""
         distinct = set(self.skills)
-        return self.skills[0] if len(distinct) == 1 else -1
+        return self.skills[0] if self.context.phase == "pretrain" and len(distinct) == 1 else -1
 
     def encode(self, run: RunInfo, ordinal: int, start_ns: int,
                transforms: TransformEncoder) -> list[RawMessage]:
@@ -326,7 +326,7 @@ class Recorder:
             assert self._path is not None and self._key is not None
             kind, iteration = self._key
             self._file = RecordFile(self._path, {
-                "format_version": FORMAT_VERSION, "run": self.run.run, "method": self.run.method,
+                "format_version": schema.FORMAT_VERSION, "run": self.run.run, "method": self.run.method,
                 "task": self.run.task, "family": self.run.family, "seed": str(self.run.seed),
                 "kind": kind, "iteration": str(iteration),
                 "state_spec": str(schema.STATE_SPEC), "mujoco": mujoco.__version__,
