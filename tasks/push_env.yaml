@@ -37,7 +37,7 @@ targets:
              can_goal_x: 0.0, can_goal_y: 0.0, box_goal_x: 0.2, box_goal_y: 0.0,
              dish_goal_x: 0.0, dish_goal_y: 0.0}
   PushEnv-C:
-    meaning: "two cans gathered at one goal while a box, whose goal is wide and central, must not be disturbed much"
+    meaning: "two cans gathered at one goal, and a box pushed into a wide goal at the table's centre (it starts at least 4 cm outside it)"
     params: {object0_category: can, object1_category: can, object2_category: box,
              object0_size: 0.025, object1_size: 0.025, object2_size: 0.035,
              can_goal_size: 0.07, box_goal_size: 0.12, dish_goal_size: 0.06,

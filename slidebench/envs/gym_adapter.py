@@ -26,10 +26,11 @@ class GymEnv(gymnasium.Env):
     `info["params"]` holds the episode's task parameters.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 5}
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"]}
 
     def __init__(self, name: str, render_mode: str | None = None, **kwargs: Any) -> None:
         self._env = make_env(name, **kwargs)
+        self.metadata = {**GymEnv.metadata, "render_fps": 1.0 / self._env.control_timestep()}
         self.render_mode = render_mode
         self.observation_space = spaces.Dict(
             {k: _box(s) for k, s in self._env.observation_spec().items()})
