@@ -70,6 +70,14 @@ def config_differences(path: Path, cfg: Mapping[str, Any]) -> list[str]:
             for k in keys if stored.get(k, "<unset>") != planned.get(k, "<unset>")]
 
 
+def conflict_message(path: Path, conflicts: list[str]) -> str:
+    """The error text for a run directory whose stored config differs (`config_differences`);
+    the caller adds where else to go."""
+    more = f" (and {len(conflicts) - 3} more)" if len(conflicts) > 3 else ""
+    return (f"{path} holds a run made with a different config: {'; '.join(conflicts[:3])}{more}. "
+            "Delete that directory to redo it, or")
+
+
 def is_complete(path: Path, needs_skills: bool = False) -> bool:
     """Its status says complete (and, for a pre-training job, its skills.pt is there: results/ in
     git keeps a finished job's status without the skills, so a fresh clone redoes it)."""

@@ -198,10 +198,8 @@ def run(cfg: Mapping[str, Any]) -> Path:
     started_here = (path / "checkpoint.pt").is_file() or results.is_complete(path)
     conflicts = results.config_differences(path, cfg) if started_here else []
     if conflicts:
-        more = f" (and {len(conflicts) - 3} more)" if len(conflicts) > 3 else ""
-        raise ValueError(f"run_dir: {path} holds a run made with a different config: "
-                         f"{'; '.join(conflicts[:3])}{more}. Use another run_dir=PATH, or delete "
-                         "that directory to redo it")
+        raise ValueError(f"run_dir: {results.conflict_message(path, conflicts)} use another "
+                         "run_dir=PATH")
     recorder = recorder_from_config(path, cfg, family_of(cfg["task"]), budget.pretrain_iters)
     rundir = RunDir(path)
     if results.is_complete(path, needs_skills=bool(cfg.get("pretrain_only", False))):

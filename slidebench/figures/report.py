@@ -348,11 +348,13 @@ def claim_optimum(final: pd.DataFrame, number: int, sweep: str, paper: str, what
 
 def assess(final: pd.DataFrame, **kw: Any) -> list[Claim]:
     """All six claims from per-run normalised final returns (summary.final_scores)."""
-    claims = [*claim_comparison(final, **kw), claim_terms(final, **kw),
-              claim_optimum(final, 5, "ablation_skills", "K64", "number of skills", **kw),
-              claim_optimum(final, 6, "ablation_entropy", "H3", "target intra-skill entropy H̄", **kw)]
-    sweeps = [COMPARISON] * 3 + list(ABLATIONS)
-    return [gate_on_learning(c, final, sweep) for c, sweep in zip(claims, sweeps, strict=True)]
+    by_sweep = [*((c, COMPARISON) for c in claim_comparison(final, **kw)),
+                (claim_terms(final, **kw), "ablation_terms"),
+                (claim_optimum(final, 5, "ablation_skills", "K64", "number of skills", **kw),
+                 "ablation_skills"),
+                (claim_optimum(final, 6, "ablation_entropy", "H3", "target intra-skill entropy H̄",
+                               **kw), "ablation_entropy")]
+    return [gate_on_learning(claim, final, sweep) for claim, sweep in by_sweep]
 
 
 # ---------------------------------------------------------------------------------------------

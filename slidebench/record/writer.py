@@ -349,9 +349,8 @@ class Recorder:
 def recorder_from_config(run_dir: Path, cfg: Mapping[str, Any], family: str,
                          pretrain_iters: int) -> Recorder | None:
     """The run's recorder from its config keys `record`, `record_pretrain_every` and
-    `record_eval_episodes` (see conf/run.yaml), or None when recording is off; ValueError for a
-    bad value."""
-    check_record_config(cfg)
+    `record_eval_episodes` (see conf/run.yaml; `check_record_config` has checked them, as
+    `slidebench.run.validate` does), or None when recording is off."""
     if not cfg["record"]:
         return None
     return Recorder(run_dir / "recordings",

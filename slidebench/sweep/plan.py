@@ -32,9 +32,6 @@ from slidebench.methods.protocol import EnvInfo
 from slidebench.run import validate
 from slidebench.sweep.spec import GRID_KEYS, Sweep, SweepError
 
-# Config keys that do not change what a run computes: where it writes, where its skills come from,
-# what it shows and records (record, record_*).
-
 
 @dataclass
 class PlannedRun:
@@ -198,15 +195,10 @@ def build_plan(sweep: Sweep) -> list[PlannedRun]:
     return sorted(pretrains + plain, key=lambda r: (order[r.seed], r.kind != "pretrain"))
 
 
-def config_conflicts(run: PlannedRun) -> list[str]:
-    """How the config stored in the run directory differs from the planned one (empty: same)."""
-    return results.config_differences(run.path, run.cfg)
-
-
 def disk_state(run: PlannedRun) -> str:
     """complete | running (another process holds it) | failed | partial | pending | conflict
     (`plan_states` adds "not needed" for pre-training)."""
-    if config_conflicts(run):
+    if results.config_differences(run.path, run.cfg):
         return "conflict"
     if results.is_complete(run.path, needs_skills=run.kind == "pretrain"):
         return "complete"
@@ -236,12 +228,10 @@ def plan_states(plan: list[PlannedRun]) -> dict[int, str]:
 def check_conflicts(plan: list[PlannedRun]) -> None:
     """Refuse to mix configs in one run directory (e.g. a smoke sweep's results under a paper one)."""
     for run in plan:
-        diff = config_conflicts(run)
+        diff = results.config_differences(run.path, run.cfg)
         if diff:
-            more = f" (and {len(diff) - 3} more)" if len(diff) > 3 else ""
-            raise SweepError(f"{run.path} holds a run made with a different config: "
-                             f"{'; '.join(diff[:3])}{more}. Use another results_dir=PATH, or delete "
-                             "that directory to redo it")
+            raise SweepError(f"{results.conflict_message(run.path, diff)} use another "
+                             "results_dir=PATH")
 
 
 def plan_table(plan: list[PlannedRun]) -> pd.DataFrame:
