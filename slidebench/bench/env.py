@@ -86,7 +86,7 @@ def _stock_environment(name: str, seed: int) -> composer.Environment:
         def after_substep(self, physics: Any, random_state: Any) -> None:
             self._substep += 1
             if self._substep % self.motion.chunk == 0:
-                self.after_chunk(physics.data.ptr)
+                self.after_chunk(physics.model.ptr, physics.data.ptr)
 
     task = StockTask(task_space(family), params, seed)
     return composer.Environment(task, random_state=seed, strip_singleton_obs_buffer_dim=True,

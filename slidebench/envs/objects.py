@@ -55,6 +55,10 @@ CATEGORY_SPECS = {
     "box": Category("box", mujoco.mjtGeom.mjGEOM_BOX, 1.0, 1.0, 400.0, 0.9),
     "dish": Category("dish", mujoco.mjtGeom.mjGEOM_CYLINDER, 1.3, 0.5, 900.0, 0.5),
 }
+# Our choice: the stiffest contact time constant MuJoCo honours at the 10 ms physics step. It
+# silently raises any time constant below 2 x timestep, so the 0.01 written before ran as 0.02;
+# written as 0.02 it means what it says (and still holds at the finer 5 ms Motion).
+CONTACT_SOLREF = (0.02, 1.0)
 PARK_Z = -2.0      # hidden (empty-slot) objects float here, gravity-compensated, without contacts
 
 
@@ -83,7 +87,7 @@ class ObjectSlot(composer.Entity):
         self._geom = self._body.add(
             "geom", name="geom", type="box", size=spec.half_extents(0.03), density=spec.density,
             friction=(spec.friction, 0.005, 0.002), condim=6, rgba=(0.5, 0.5, 0.5, 1.0),
-            solref=(0.01, 1))
+            solref=CONTACT_SOLREF)
 
     @property
     def mjcf_model(self) -> mjcf.RootElement:

@@ -16,6 +16,7 @@ from slidebench.envs import objects as objs
 from slidebench.envs.spec import Params, TaskSpace
 from slidebench.envs.tabletop import (
     DEFAULT_MOTION,
+    HIDDEN,
     N_SLOTS,
     Motion,
     ParamsSource,
@@ -27,6 +28,7 @@ from slidebench.envs.tabletop import (
 REWARD_SCALE = 5.0   # reward per metre of progress; our choice: an object ~0.3 m away is worth ~1.5
 
 
+GOAL_MARGIN = 0.04   # objects start at least this far outside a present category's goal disc, m
 TRAVEL_Z = 0.14      # oracle: travel height, above the tallest can (0.07 m)
 CLOSE = 0.015        # oracle: a waypoint counts as reached within this distance
 
@@ -55,14 +57,18 @@ class PushTask(TabletopTask):
                 for c in objs.CATEGORIES}
 
     def _avoid_regions(self, params: Params) -> list[tuple[np.ndarray, float]]:
-        # An object must not start inside any goal disc of its family; keeping all goals clear is
-        # simpler and keeps each episode's initial return potential positive.
-        return [(centre, radius + 0.04) for centre, radius in self.goals(params).values()]
+        # No object starts inside (or within 4 cm of) the goal disc of a category present in the
+        # episode, so each one has something to push; an absent category's goal is no obstacle.
+        present = self.present_categories(params)
+        return [(centre, radius + GOAL_MARGIN) for c, (centre, radius) in self.goals(params).items()
+                if c in present]
 
     def _apply_family_params(self, physics: mjcf.Physics, params: Params) -> None:
         m, d = physics.model.ptr, physics.data.ptr
+        present = self.present_categories(params)
         for category, (centre, radius) in self.goals(params).items():
-            self.set_marker(d, m, category, np.array([*centre, 0.001]), radius)
+            where = np.array([*centre, 0.001]) if category in present else HIDDEN
+            self.set_marker(d, m, category, where, radius)
 
     def _distances(self, physics: mjcf.Physics) -> np.ndarray:
         positions = self.object_positions(physics)

@@ -15,6 +15,8 @@ import numpy as np
 from dm_control import composer, mjcf
 from scipy.spatial.transform import Rotation
 
+from slidebench.envs import objects as objs
+
 # (name, parent-frame xyz, parent-frame rpy, lower, upper, mass kg, capsule from->to in link frame)
 # Joint origins, limits and masses: Sawyer URDF (right_j0..right_j6). Capsules: our approximation.
 _JOINTS = (
@@ -91,11 +93,11 @@ class Sawyer(composer.Entity):
                     range=(0.0, FINGER_TRAVEL), damping=5.0, armature=0.01,
                     # A stiff, hard limit: a finger caught on a rack must not be pulled out of
                     # its travel by the hand's weld.
-                    solreflimit=(0.01, 1.0), solimplimit=(0.99, 0.999, 0.001)))
+                    solreflimit=objs.CONTACT_SOLREF, solimplimit=(0.99, 0.999, 0.001)))
             self._finger_geoms.append(finger.add(
                 "geom", name=f"{side}_finger_pad", type="box", size=FINGER_HALF, mass=0.05,
                 contype=1, conaffinity=1, friction=(1.5, 0.01, 0.001), condim=4,
-                solref=(0.01, 1), rgba=(0.3, 0.3, 0.3, 1)))
+                solref=objs.CONTACT_SOLREF, rgba=(0.3, 0.3, 0.3, 1)))
         self._tip_site = hand.add("site", name="tip", pos=(0, 0, TIP_BELOW_HAND), size=(0.005,),
                                   rgba=(1, 1, 0, 0.5), group=4)
         self._finger_actuators = [

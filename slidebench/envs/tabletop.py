@@ -31,6 +31,10 @@ EPISODE_STEPS = 20               # paper: "Each episode terminates after 20 step
 TABLE_HALF = (0.45, 0.5, 0.02)   # table top half-extents; the top surface is z = 0
 ROBOT_BASE = (-0.75, 0.0, 0.0)   # Sawyer base behind the table edge, at table height
 TABLE_CONTACT_Z = 0.001          # fingertips below this height touch the table
+PLACE_TRIES = 200                # draws per object before a placement restarts (our choice)
+PLACE_RESTARTS = 50              # whole-placement restarts before an error (our choice)
+PLACE_CLEARANCE = 0.01           # gap between two objects' footprint circles at reset, m
+HIDDEN = np.array([0.0, 0.0, -1.0])   # where markers of absent categories go (below the table)
 
 ParamsSource = Mapping[str, Any] | Callable[[np.random.Generator], Mapping[str, Any]] | None
 
@@ -224,6 +228,8 @@ class TabletopTask(composer.Task, abc.ABC):
             "marker_geoms": {c: int(m.body_geomadr[name(f"{c}_marker", "body")])
                              for c in objs.CATEGORIES},
             "slot_geoms": [name(f"object{i}/geom", "geom") for i in range(N_SLOTS)],
+            "finger_act": np.array([name(f"{self._robot.mjcf_model.model}/{a.name}", "actuator")
+                                    for a in self._robot.finger_actuators], dtype=int),
             "arm_qpos": np.array([m.jnt_qposadr[name(f"{self._robot.mjcf_model.model}/{j.name}",
                                                     "joint")] for j in self._robot.joints]),
             "fingers_qpos": np.array([
@@ -285,8 +291,7 @@ class TabletopTask(composer.Task, abc.ABC):
         d.mocap_pos[ids["mocap"]] = self.home
         d.mocap_quat[ids["mocap"]] = (1, 0, 0, 0)
         self._place_objects(d, params)
-        if self.actuated_fingers:
-            d.ctrl[:] = 0.0
+        d.ctrl[:] = 0.0
         self._start = np.array(self.home)
         self._target = np.array(self.home)
         self._steps = 0
@@ -297,28 +302,54 @@ class TabletopTask(composer.Task, abc.ABC):
         """Family bookkeeping after the initial state is set (before the first observation)."""
 
     def _place_objects(self, d: mujoco.MjData, params: Params) -> None:
-        """rho(s|w): uniform non-overlapping placements at rest on the table."""
+        """rho(s|w): uniform non-overlapping placements at rest on the table, outside the
+        family's avoid regions.
+
+        Each object gets `PLACE_TRIES` draws; when one finds no spot, the whole placement starts
+        again (an early object may have taken the only room), at most `PLACE_RESTARTS` times,
+        then one error names the parameters. Why not keep the last draw: an object inside
+        another or inside a goal is a broken episode (it pops apart, or pays for nothing).
+        """
         ids = self._ids
-        placed: list[tuple[np.ndarray, float]] = []
         avoid = self._avoid_regions(params)
+        present = [i for i in range(N_SLOTS) if params[f"object{i}_category"] != "none"]
+        for _ in range(PLACE_RESTARTS):
+            spots = self._draw_spots(params, present, avoid)
+            if spots is not None:
+                break
+        else:
+            raise ValueError(
+                f"{self.family}: no placement of the objects clear of each other and of the "
+                f"present categories' goal regions after {PLACE_RESTARTS} restarts of "
+                f"{PLACE_TRIES} draws per object; parameters: {dict(params)}")
         for i in range(N_SLOTS):
             adr = ids["slot_qpos"][i]
-            category = params[f"object{i}_category"]
-            if category == "none":
+            if i not in spots:
                 d.qpos[adr:adr + 7] = (0.3 * i, 0.0, objs.PARK_Z, 1, 0, 0, 0)
                 continue
-            spec = objs.CATEGORY_SPECS[category]
-            radius = spec.footprint_radius(params[f"object{i}_size"])
-            for _ in range(200):
-                xy = self._rng.uniform(self.spawn_low, self.spawn_high)
-                clear = all(np.linalg.norm(xy - c) > radius + r + 0.01 for c, r in placed)
-                free = all(np.linalg.norm(xy - c) > r for c, r in avoid)
-                if clear and free:
-                    break
-            placed.append((xy, radius))
+            spec = objs.CATEGORY_SPECS[params[f"object{i}_category"]]
+            xy = spots[i]
             yaw = self._rng.uniform(-np.pi, np.pi)
             d.qpos[adr:adr + 7] = (xy[0], xy[1], spec.half_height(params[f"object{i}_size"]),
                                    np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+
+    def _draw_spots(self, params: Params, present: list[int],
+                    avoid: list[tuple[np.ndarray, float]]) -> dict[int, np.ndarray] | None:
+        """One attempt at centres for the present slots, or None when an object found no room."""
+        placed: dict[int, tuple[np.ndarray, float]] = {}
+        for i in present:
+            spec = objs.CATEGORY_SPECS[params[f"object{i}_category"]]
+            radius = spec.footprint_radius(params[f"object{i}_size"])
+            for _ in range(PLACE_TRIES):
+                xy = self._rng.uniform(self.spawn_low, self.spawn_high)
+                clear = all(np.linalg.norm(xy - c) > radius + r + PLACE_CLEARANCE
+                            for c, r in placed.values())
+                if clear and all(np.linalg.norm(xy - c) > r for c, r in avoid):
+                    placed[i] = (xy, radius)
+                    break
+            else:
+                return None
+        return {i: xy for i, (xy, _) in placed.items()}
 
     def before_step(self, physics: mjcf.Physics, action: np.ndarray, random_state: Any) -> None:
         action = np.asarray(action, dtype=np.float64)
@@ -332,7 +363,7 @@ class TabletopTask(composer.Task, abc.ABC):
         self._target = self._start + delta
         closure = self._finger_command(action)
         if closure is not None:
-            physics.data.ptr.ctrl[:] = (1.0 - closure) * 0.04
+            physics.data.ptr.ctrl[self._ids["finger_act"]] = (1.0 - closure) * 0.04
         self._before_motion(physics)
 
     def _before_motion(self, physics: mjcf.Physics) -> None:
@@ -343,7 +374,11 @@ class TabletopTask(composer.Task, abc.ABC):
         s = 0.5 - 0.5 * np.cos(np.pi * fraction)
         d.mocap_pos[self._ids["mocap"]] = self._start + s * (self._target - self._start)
 
-    def after_chunk(self, d: mujoco.MjData) -> None:
+    def after_chunk(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        """Check for a table collision at the state the chunk ended in. mj_step leaves positions
+        as computed before its last substep's integration, so kinematics are recomputed first
+        (a collision in a chunk's last substep was seen one step late, or not at all)."""
+        mujoco.mj_kinematics(m, d)
         if d.site_xpos[self._ids["tip"], 2] < TABLE_CONTACT_Z:
             self._collided = True
 
@@ -393,6 +428,11 @@ class TabletopTask(composer.Task, abc.ABC):
         return np.array([float(self.params.get(f"object{i}_category", "none") != "none")
                          for i in range(N_SLOTS)])
 
+    def present_categories(self, params: Params | None = None) -> set[str]:
+        """The categories of this episode's objects."""
+        p = self.params if params is None else params
+        return {p[f"object{i}_category"] for i in range(N_SLOTS)} - {"none"}
+
     def set_marker(self, d: mujoco.MjData, m: mujoco.MjModel, category: str,
                    pos: np.ndarray, radius: float) -> None:
         """Show a category's destination marker (a flat disc) at `pos` with `radius`."""
@@ -423,8 +463,7 @@ class TabletopEnvironment(composer.Environment):
         for i in range(n_chunks):
             task.before_chunk(d, (i + 1) / n_chunks)
             mujoco.mj_step(m, d, task.motion.chunk)
-            task.after_chunk(d)
-        mujoco.mj_kinematics(m, d)
+            task.after_chunk(m, d)      # leaves kinematics current for the observation
         self._hooks.after_step(self._physics_proxy, self._random_state)
         reward = task.get_reward(self._physics_proxy)
         discount = task.get_discount(self._physics_proxy)

@@ -17,6 +17,7 @@ from slidebench.envs.robot import FINGER_TRAVEL
 from slidebench.envs.spec import Params, TaskSpace
 from slidebench.envs.tabletop import (
     DEFAULT_MOTION,
+    HIDDEN,
     N_SLOTS,
     Motion,
     ParamsSource,
@@ -83,10 +84,11 @@ class TidyTask(TabletopTask):
                 m.geom_aabb[geom] = (0.0, 0.0, 0.0, *half)
                 m.geom_rbound[geom] = float(np.linalg.norm(half))
                 m.bvh_aabb[m.body_bvhadr[body]] = (0.0, 0.0, 0.0, *half)
+        present = self.present_categories(params)
         for category in objs.CATEGORIES:
             where = params[f"{category}_destination"]
-            if where == "table":
-                self.set_marker(d, m, category, np.array([0.0, 0.0, -1.0]), 0.03)
+            if where == "table" or category not in present:
+                self.set_marker(d, m, category, HIDDEN, 0.03)
                 continue
             rack = self.rack_geometry(params)[int(where[4])]
             z = rack["height"] + 2 * PLATE_HALF_THICKNESS + 0.001 if where.endswith("top") \
@@ -101,9 +103,46 @@ class TidyTask(TabletopTask):
         closed = 1.0 - float(np.mean(q)) / FINGER_TRAVEL
         return np.append(physics.data.ptr.site_xpos[self._ids["tip"]], closed)
 
+    def _resolve_ids(self, physics: mjcf.Physics) -> dict:
+        ids = super()._resolve_ids(physics)
+        name = physics.model.name2id
+        ids["plates"] = [name(f"rack{k}_plate", "geom") for k in range(2)]
+        ids["table"] = name("table_top", "geom")
+        ids["pads"] = {name(f"{self.robot.mjcf_model.model}/{side}_finger_pad", "geom")
+                       for side in ("left", "right")}
+        return ids
+
+    def resting(self, physics: mjcf.Physics) -> np.ndarray:
+        """Per slot: (touches its destination's supporting surface, touches a finger pad), from
+        this step's contacts. The support is the rack's shelf for a top destination and the
+        table for one beneath."""
+        d = physics.data.ptr
+        ids = self._ids
+        slot = {g: i for i, g in enumerate(ids["slot_geoms"])}
+        support = np.full(N_SLOTS, -1)
+        for i in range(N_SLOTS):
+            where = self.params.get(f"{self.params[f'object{i}_category']}_destination", "table")
+            if where != "table":
+                support[i] = ids["plates"][int(where[4])] if where.endswith("top") else ids["table"]
+        out = np.zeros((N_SLOTS, 2), dtype=bool)
+        for c in d.contact[:d.ncon]:
+            for mine, other in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
+                k = slot.get(int(mine))
+                if k is None:
+                    continue
+                if other == support[k]:
+                    out[k, 0] = True
+                elif other in ids["pads"]:
+                    out[k, 1] = True
+        return out
+
     def at_destination(self, physics: mjcf.Physics) -> np.ndarray:
-        """Per slot: whether the object is at its category's destination (rack destinations only;
-        objects whose category belongs on the table never count)."""
+        """Per slot: whether the object rests at its category's destination (rack destinations
+        only; objects whose category belongs on the table never count): inside the shelf's
+        footprint, on the shelf or under it, touching that surface and neither finger pad.
+        Why the contacts: an object still held in the closed gripper 7 mm above the table was
+        paid for before, and often never released."""
+        contacts = self.resting(physics)
         positions = self.object_positions(physics)
         racks = self.rack_geometry()
         out = np.zeros(N_SLOTS, dtype=bool)
@@ -119,9 +158,10 @@ class TidyTask(TabletopTask):
                       and abs(y - rack["y"]) < RACK_HALF_DEPTH)
             shelf_top = rack["height"] + 2 * PLATE_HALF_THICKNESS
             if where.endswith("top"):
-                out[i] = inside and abs(z - half_h - shelf_top) < 0.01   # resting on the shelf
+                placed = inside and abs(z - half_h - shelf_top) < 0.01   # on the shelf
             else:
-                out[i] = inside and z < rack["height"] and z - half_h < 0.01
+                placed = inside and z < rack["height"] and z - half_h < 0.01
+            out[i] = placed and contacts[i, 0] and not contacts[i, 1]
         return out
 
     def _on_episode_start(self, physics: mjcf.Physics) -> None:

@@ -1,0 +1,69 @@
+"""Physics and reward defects of the task families (issue 14), each with the test that found it.
+
+- a table collision in a chunk's last substep ends the episode at that control step;
+- resets never start an object inside a present category's goal, absent categories' goals
+  neither block spawns nor show markers, and an unplaceable parameter set is one clear error.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import slidebench
+from slidebench.envs.tabletop import N_SLOTS, TABLE_CONTACT_Z
+
+
+@pytest.mark.parametrize("name", ["PushEnv", "TidyEnv"])
+def test_a_step_that_ends_on_the_table_terminates_there(name: str) -> None:
+    # Regression: the check read the fingertip before the last substep's kinematics, so a
+    # collision in that substep ended the episode a step late or was never seen.
+    env = slidebench.make_env(name, seed=3)
+    rng = np.random.default_rng(3)
+    low = 0
+    for _ in range(30):
+        ts = env.reset()
+        while not ts.last():
+            action = rng.uniform(env.action_spec().minimum, env.action_spec().maximum)
+            action[2] = rng.uniform(-1.0, -0.85)          # aimed at or just above the table
+            ts = env.step(action)
+            if ts.observation["gripper"][2] < TABLE_CONTACT_Z:
+                low += 1
+                assert ts.last() and ts.discount == 0.0
+    assert low > 0
+
+
+def test_absent_categories_neither_block_spawns_nor_show_markers() -> None:
+    env = slidebench.make_env("PushEnv-B", seed=0)     # one box; can and dish goals at the centre
+    near_centre = 0
+    for _ in range(200):
+        ts = env.reset()
+        near_centre += np.linalg.norm(ts.observation["objects"][0, :2]) < 0.1
+        m, d = env.physics.model.ptr, env.physics.data.ptr
+        for category in ("can", "dish"):
+            assert d.mocap_pos[m.body_mocapid[m.body(f"{category}_marker").id], 2] < 0
+        box = d.mocap_pos[m.body_mocapid[m.body("box_marker").id]]
+        assert box[2] > 0
+    assert near_centre > 0
+
+
+def test_no_object_starts_inside_a_present_goal() -> None:
+    env = slidebench.make_env("PushEnv", seed=0)
+    for _ in range(300):
+        ts = env.reset()
+        goals = env.task.goals()
+        for i in range(N_SLOTS):
+            category = env.task.params[f"object{i}_category"]
+            if category == "none":
+                continue
+            for other, (centre, radius) in goals.items():
+                if other in env.task.present_categories():
+                    assert np.linalg.norm(ts.observation["objects"][i, :2] - centre) > radius
+
+
+def test_an_unplaceable_parameter_set_is_one_error_naming_the_parameters() -> None:
+    env = slidebench.make_env("PushEnv-A", seed=0)
+    env.reset()
+    env.task._avoid_regions = lambda params: [(np.zeros(2), 1.0)]   # no room anywhere
+    with pytest.raises(ValueError, match="no placement.*restarts.*can_goal_size"):
+        env.reset()
