@@ -103,21 +103,20 @@ class DiscriminatorLearner:
 
     def log_prob(self, traj: Mapping[str, torch.Tensor], z: torch.Tensor) -> torch.Tensor:
         """log q(z|tau) [B] with the current weights, without gradients (a score for g)."""
+        return self.score(traj, z)[0]
+
+    def score(self, traj: Mapping[str, torch.Tensor], z: torch.Tensor
+              ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(log q(z|tau) [B], whether q's most likely skill is z [B]) with the current weights,
+        without gradients: SLIDE scores each episode so before q has trained on it."""
         traj, z = self._inputs(traj, z)
         with torch.no_grad():
-            return skill_log_prob(self.net(traj), z)
+            logits = self.net(traj)
+        return skill_log_prob(logits, z), logits.argmax(-1) == z
 
     def update(self, traj: Mapping[str, torch.Tensor], z: torch.Tensor) -> dict[str, float]:
-        """One Adam step on the cross-entropy; metrics measured on this batch before the step."""
-        return self.score_and_update(traj, z)[1]
-
-    def score_and_update(self, traj: Mapping[str, torch.Tensor], z: torch.Tensor
-                         ) -> tuple[torch.Tensor, dict[str, float]]:
-        """log q(z|tau) [B] (detached) from the weights before the step, then the step's metrics.
-
-        Algorithm 1's order: the inter-skill diversity is computed with q, then q is updated, then
-        g; one forward pass serves both, where `log_prob` followed by `update` would cost two.
-        """
+        """One Adam step on the cross-entropy; loss and accuracy of this (training) batch, measured
+        before the step."""
         traj, z = self._inputs(traj, z)
         logits = self.net(traj)
         loss = discriminator_loss(logits, z)
@@ -125,8 +124,7 @@ class DiscriminatorLearner:
         loss.backward()
         self.optimizer.step()
         accuracy = (logits.argmax(-1) == z).float().mean()
-        log_q = skill_log_prob(logits.detach(), z)
-        return log_q, {"loss": loss.item(), "accuracy": accuracy.item()}
+        return {"loss": loss.item(), "accuracy": accuracy.item()}
 
     def state_dict(self) -> dict[str, Any]:
         """A snapshot (deep copy) of the weights and the optimiser state."""

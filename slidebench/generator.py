@@ -17,14 +17,19 @@ log-density and entropy agree exactly and in closed form: clipping puts point ma
 (no density, so H(w|z) would be wrong), and a sigmoid-squashed Gaussian has no analytic entropy.
 A Beta law on [0, 1] would be exact too; the truncated Gaussian keeps the arguments the paper names
 (a mean and a standard deviation per continuous parameter).
-Its maximum-entropy limit (std -> infinity) is the uniform law on the range, entropy 0.
 
-Entropies and log-probabilities are in nats of the normalised variable x for continuous parameters,
-so H(w|z) does not depend on the units of the spec (metres or centimetres give the same number and
-the same H_bar means the same thing for every family); they differ from the physical-unit values by
-the constant sum of log(high - low). The largest H(w|z) a space allows is therefore
-sum_categorical log(n_choices) (see `max_entropy`): 3.87 nats for PushEnv, 8.70 for TidyEnv, so the
-paper's H_bar = 3 is reachable in both.
+Entropy units (our choice, as the paper gives none): every continuous parameter's distribution is
+measured on its range mapped to [-1, 1] (the range a tanh-squashed policy lives on, and the one SAC's
+own entropy target is usually quoted for), so a uniform one has ln 2 nats and a width of 1/2 of the
+range costs 0; categorical entropies are in nats. H(w|z) is the sum, so it does not depend on the
+physical units of the spec. The largest H(w|z) a space allows (`max_entropy`, every parameter
+uniform) is 12.19 nats for PushEnv (3 categoricals, 12 continuous) and 12.86 for TidyEnv
+(6 categoricals, 6 continuous): the paper's H_bar = 3 and its whole ablation range 1..5 leave each
+skill room to concentrate several parameters on both families. (Measuring continuous parameters on
+[0, 1] instead, a uniform one counts 0 nats and the maxima are 3.87 and 8.70: H_bar = 3 then left a
+PushEnv skill 0.87 nats to shed, less than fixing one object's category costs, and H_bar = 4, 5 were
+infeasible there.) The samplers and densities still work on x in [0, 1]; the change of variable
+y = 2x - 1 adds ln 2 to each continuous entropy and subtracts it from each log-density.
 """
 
 from __future__ import annotations
@@ -45,9 +50,11 @@ from slidebench.nets import NetworkConfig, mlp
 
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 _LOG_SQRT_2PI_E = 0.5 * math.log(2.0 * math.pi * math.e)
+# log of the width of the interval continuous parameters are measured on ([-1, 1]; module doc).
+_LOG_UNIT_WIDTH = math.log(2.0)
 
 # Bounds of the truncated Gaussian's std in normalised units; our choice. The floor keeps the
-# density finite (entropy >= about -6.2 nats per parameter, a width of ~0.1% of the range); the
+# density finite (entropy >= about -5.5 nats per parameter, a width of ~0.1% of the range); the
 # ceiling is uniform to within 5e-5 nats while the std stays trainable through its sigmoid.
 _MIN_STD = 1e-3
 _MAX_STD = 4.0
@@ -107,9 +114,10 @@ class TruncatedUnitNormal(Distribution):
 
 
 def max_entropy(space: TaskSpace) -> float:
-    """The largest H(w|z) in normalised nats: every parameter uniform (our units, module doc)."""
-    return float(sum(math.log(len(p.choices)) for p in space.parameters
-                     if p.kind == "categorical"))
+    """The largest H(w|z) in our units (module doc): every parameter uniform, ln 2 nats for each
+    continuous one, ln(choices) for each categorical one."""
+    return float(sum(math.log(len(p.choices)) if p.kind == "categorical" else _LOG_UNIT_WIDTH
+                     for p in space.parameters))
 
 
 # Logit of a choice a categorical parameter does not have, in the padded [.., max_choices] layout.
@@ -151,9 +159,10 @@ class TaskDistribution:
         self.continuous = continuous
 
     def entropy(self) -> torch.Tensor:
-        """H(w|z) [B] in normalised nats: the sum of the per-parameter entropies."""
+        """H(w|z) [B] in our units (module doc): the sum of the per-parameter entropies."""
         p_log_p = self.log_probs.exp() * self.log_probs.clamp(min=_ABSENT_LOGIT)
-        return -p_log_p.sum((-1, -2)) + self.continuous.entropy().sum(-1)
+        continuous = self.continuous.entropy() + _LOG_UNIT_WIDTH
+        return -p_log_p.sum((-1, -2)) + continuous.sum(-1)
 
     def log_prob(self, params: Sequence[Mapping[str, Any]]) -> torch.Tensor:
         """log g(w|z) [B] of one parameter dict per row."""
@@ -167,7 +176,8 @@ class TaskDistribution:
         x = torch.as_tensor((values.reshape(len(params), -1) - layout.low)
                             / (layout.high - layout.low), dtype=torch.float32, device=device)
         categorical = self.log_probs.gather(-1, index.reshape(len(params), -1, 1)).sum((-1, -2))
-        return categorical + self.continuous.log_prob(x.clamp(0.0, 1.0)).sum(-1)
+        continuous = self.continuous.log_prob(x.clamp(0.0, 1.0)) - _LOG_UNIT_WIDTH
+        return categorical + continuous.sum(-1)
 
     def sample(self, rng: np.random.Generator) -> list[Params]:
         """One w per row by the inverse CDF of uniforms from `rng`: python str / float values."""
@@ -249,7 +259,7 @@ class TaskGenerator(nn.Module):
         return self.task_distribution(z).entropy()
 
     def log_prob(self, z: torch.Tensor, params: Sequence[Mapping[str, Any]]) -> torch.Tensor:
-        """log g(w|z) [B] of one parameter dict per skill index, in normalised units."""
+        """log g(w|z) [B] of one parameter dict per skill index, in our units (module doc)."""
         return self.task_distribution(z).log_prob(params)
 
     def sample(self, z: torch.Tensor, rng: np.random.Generator
@@ -291,10 +301,30 @@ def importance_weight(log_prob: torch.Tensor, behaviour_log_prob: torch.Tensor,
                       clip: float) -> torch.Tensor:
     """min(g(w|z) / g_old(w|z), clip), detached: corrects REINFORCE for replayed episodes.
 
-    Our choice: the episodes come from a FIFO of recent ones, drawn from slightly older generators;
-    truncation bounds the variance the ratio of a 12-15-dimensional density could add.
+    Our choice: g's batches come from a short window of recent episodes (SlideConfig
+    `generator_window`), drawn from slightly older generators; the ratio corrects for g's change
+    since, and truncation bounds the variance the ratio of a 12-15-dimensional density could add.
+    Nothing corrects for the skill policy's change over the window: keeping it short is what bounds
+    that staleness.
     """
     return (log_prob - behaviour_log_prob).detach().exp().clamp(max=clip)
+
+
+def leave_one_out_baseline(z: torch.Tensor, score: torch.Tensor, n_skills: int) -> torch.Tensor:
+    """b_i [N]: the mean score of the other episodes of skill z_i among these N (or, for a skill
+    with no other episode here, of all other episodes; 0 advantage when N = 1).
+
+    No b_i contains episode i's own score, so b_i is independent of w_i and E[b_i grad log g(w_i|z)]
+    = 0: the baseline removes the between-skill variance without biasing the gradient.
+    """
+    n = len(score)
+    sums = torch.zeros(n_skills, dtype=score.dtype, device=score.device).index_add_(0, z, score)
+    counts = torch.bincount(z, minlength=n_skills)[z]
+    own = (sums[z] - score) / (counts - 1).clamp(min=1)
+    if n == 1:
+        return score.clone()
+    everyone = (score.sum() - score) / (n - 1)
+    return torch.where(counts > 1, own, everyone)
 
 
 def generator_loss(log_prob: torch.Tensor, entropy: torch.Tensor, score: torch.Tensor,
@@ -335,7 +365,7 @@ class GeneratorConfig(NetworkConfig):
     batch_size: int = 128
     """Episodes per generator update, for the caller's minibatches (paper: batch size 128)."""
     target_entropy: float = 3.0
-    """H_bar in normalised nats (paper, "Automating Diversity Adjustment": 3)."""
+    """H_bar in our units (module doc; paper, "Automating Diversity Adjustment": 3)."""
     initial_alpha: float = 1.0
     """Starting weight of H(w|z); our choice, SAC's usual starting temperature."""
     alpha_lr: float = 3e-4
@@ -346,21 +376,18 @@ class GeneratorConfig(NetworkConfig):
     """Keep alpha H(w|z) in J and tune alpha (off: alpha = 0, the ablation without it)."""
     use_feasibility: bool = True
     """Keep E[sum gamma^t r_t] in J (off for the ablation without feasibility)."""
-    baseline: Literal["skill_mean", "none"] = "skill_mean"
-    """REINFORCE baseline. "skill_mean" (our choice): a running mean of the score per skill, from
-    earlier updates only. The score differs most between skills (log q and the returns are
-    properties of the skill), so a per-skill mean removes the variance a global mean leaves; taking
-    it from earlier batches keeps the estimator unbiased, and with 64 skills and 128 episodes a
-    batch holds only ~2 episodes per skill, too few for a within-batch baseline."""
-    baseline_rate: float = 0.05
-    """Step of the per-skill running mean once a skill has been seen 1/rate times (a plain average
-    before that); our choice: memory of ~20 updates, as the score drifts with q and the policy."""
+    baseline: Literal["leave_one_out", "none"] = "leave_one_out"
+    """REINFORCE baseline. "leave_one_out" (our choice): for each episode, the mean score of the
+    other episodes of its skill in the generator's window (`leave_one_out_baseline`). The score
+    differs most between skills (log q and the returns are properties of the skill), so a per-skill
+    mean removes the variance a global mean leaves, and leaving the episode out keeps the estimator
+    unbiased (a running mean over replayed batches would contain the episode itself)."""
     importance_clip: float = 2.0
     """Truncation of the importance weight g(w|z) / g_old(w|z) of replayed episodes; our choice."""
 
 
 class GeneratorLearner:
-    """Owns g, log alpha, their Adam optimisers and the per-skill baselines; one update per call."""
+    """Owns g, log alpha and their Adam optimisers; one update per call."""
 
     def __init__(self, space: TaskSpace, n_skills: int, cfg: GeneratorConfig | None = None,
                  seed: int = 0) -> None:
@@ -375,56 +402,42 @@ class GeneratorLearner:
                                           betas=self.cfg.betas, eps=self.cfg.eps, fused=True)
         self.alpha_optimizer = torch.optim.Adam([self.log_alpha], lr=self.cfg.alpha_lr,
                                                 betas=self.cfg.betas, eps=self.cfg.eps, fused=True)
-        self.baseline = torch.zeros(n_skills, device=self.device)
-        self.baseline_count = torch.zeros(n_skills, dtype=torch.long, device=self.device)
 
     @property
     def alpha(self) -> float:
         """The weight of H(w|z) in J now (0 when the intra-skill term is switched off)."""
         return math.exp(self.log_alpha.item()) if self.cfg.use_intra_skill_diversity else 0.0
 
-    def _baseline_for(self, z: torch.Tensor, score: torch.Tensor) -> torch.Tensor:
-        if self.cfg.baseline == "none":
-            return torch.zeros_like(score)
-        seen = self.baseline_count[z] > 0
-        # A skill never seen yet has no baseline: its advantage is 0 rather than a biased guess.
-        return torch.where(seen, self.baseline[z], score)
-
-    def _update_baseline(self, z: torch.Tensor, score: torch.Tensor) -> None:
-        n = self.baseline.numel()
-        counts = torch.bincount(z, minlength=n)
-        present = counts > 0
-        batch_mean = torch.zeros(n, device=self.device).index_add_(0, z, score)
-        batch_mean = batch_mean / counts.clamp(min=1)
-        self.baseline_count += present.long()
-        rate = torch.maximum(1.0 / self.baseline_count.clamp(min=1).float(),
-                             torch.tensor(self.cfg.baseline_rate, device=self.device))
-        self.baseline = torch.where(present, self.baseline + rate * (batch_mean - self.baseline),
-                                    self.baseline)
-
     def update(self, z: torch.Tensor, params: Sequence[Mapping[str, Any]], log_q: torch.Tensor,
-               discounted_return: torch.Tensor, behaviour_log_prob: torch.Tensor
-               ) -> dict[str, float]:
-        """One step on theta_g (and alpha) from B episodes.
+               discounted_return: torch.Tensor, behaviour_log_prob: torch.Tensor,
+               index: torch.Tensor | None = None) -> dict[str, float]:
+        """One step on theta_g (and alpha) from a batch of episodes of a window.
 
-        z [B] the skills; params the B task parameters w they ran in; log_q [B] log q(z|tau) from
-        the current discriminator; discounted_return [B] sum_t gamma^t r_t; behaviour_log_prob [B]
-        log g(w|z) when w was drawn. H(w|z) and the alpha loss are averaged over all skills (an
-        exact E_z under the uniform prior p(z), since H is analytic; our choice).
+        The first five arguments describe the N episodes of the window: z [N] their skills,
+        params the task parameters w they ran in, log_q [N] log q(z|tau) scored by a discriminator
+        that had not trained on them, discounted_return [N] sum_t gamma^t r_t, behaviour_log_prob
+        [N] log g(w|z) when w was drawn. `index` [B] picks the batch the gradient is taken on (all
+        N when None); the baseline of each is the leave-one-out mean over the window. H(w|z) and
+        the alpha loss are averaged over all skills (an exact E_z under the uniform prior p(z),
+        since H is analytic; our choice).
         """
         cfg = self.cfg
+        n_skills = self.generator.n_skills
         z = torch.as_tensor(z, device=self.device).long()
         log_q = torch.as_tensor(log_q, device=self.device).float()
         returns = torch.as_tensor(discounted_return, device=self.device).float()
         behaviour = torch.as_tensor(behaviour_log_prob, device=self.device).float()
+        rows = (torch.arange(len(z), device=self.device) if index is None
+                else torch.as_tensor(index, device=self.device).long())
 
         score = generator_score(log_q, returns, cfg.use_inter_skill_diversity,
                                 cfg.use_feasibility)
-        baseline = self._baseline_for(z, score)
-        log_prob = self.generator.log_prob(z, params)
+        baseline = (leave_one_out_baseline(z, score, n_skills) if cfg.baseline == "leave_one_out"
+                    else torch.zeros_like(score))
+        score, baseline, z, behaviour = score[rows], baseline[rows], z[rows], behaviour[rows]
+        log_prob = self.generator.log_prob(z, [params[i] for i in rows.tolist()])
         weight = importance_weight(log_prob, behaviour, cfg.importance_clip)
-        entropy = self.generator.entropy(torch.arange(self.generator.n_skills,
-                                                      device=self.device))
+        entropy = self.generator.entropy(torch.arange(n_skills, device=self.device))
         alpha = self.alpha
         loss = generator_loss(log_prob, entropy, score, baseline, alpha, weight)
         self.optimizer.zero_grad(set_to_none=True)
@@ -438,12 +451,12 @@ class GeneratorLearner:
             a_loss.backward()
             self.alpha_optimizer.step()
             metrics["alpha_loss"] = a_loss.item()
-        self._update_baseline(z, score)
         advantage = score - baseline
         metrics.update({
             "entropy": entropy.mean().item(),
             "entropy_min": entropy.min().item(),
             "entropy_max": entropy.max().item(),
+            "entropy_uniform": self.generator.max_entropy,
             "score": score.mean().item(),
             "advantage_mean": advantage.mean().item(),
             "advantage_std": advantage.std(correction=0).item(),
@@ -453,15 +466,13 @@ class GeneratorLearner:
         return metrics
 
     def state_dict(self) -> dict[str, Any]:
-        """A snapshot (deep copy) of all an update depends on: weights, log alpha, both optimisers,
-        the baselines."""
+        """A snapshot (deep copy) of all an update depends on: weights, log alpha, both
+        optimisers."""
         return copy.deepcopy({
             "generator": self.generator.state_dict(),
             "log_alpha": self.log_alpha.detach(),
             "optimizer": self.optimizer.state_dict(),
             "alpha_optimizer": self.alpha_optimizer.state_dict(),
-            "baseline": self.baseline,
-            "baseline_count": self.baseline_count,
         })
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
@@ -470,5 +481,4 @@ class GeneratorLearner:
             self.log_alpha.copy_(state["log_alpha"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.alpha_optimizer.load_state_dict(state["alpha_optimizer"])
-        self.baseline = state["baseline"].clone().to(self.device)
-        self.baseline_count = state["baseline_count"].clone().to(self.device)
+

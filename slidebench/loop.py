@@ -2,7 +2,9 @@
 
 Iterations are environment steps (the paper's "500K iterations" of pre-training and "800k
 iterations" in the target task). Evaluation runs `eval_episodes` episodes with `explore=False` on a
-separately seeded copy of the target environment every `eval_every` target iterations. Checkpoints
+separate copy of the target environment every `eval_every` target iterations; each round's initial
+states are drawn from a stream seeded by (run seed, round iteration), so a round's return depends
+on what was learned by then and never on how many rounds came before. Checkpoints
 are taken at episode boundaries and hold every RNG state, so a resumed run repeats the
 uninterrupted one exactly.
 """
@@ -139,6 +141,7 @@ class Loop:
         self._slot.space_sample = self.pretrain_env.task.space.sample
         self.target_env = make_env(task, seed=int(seeds[1]))
         self.eval_env = make_env(task, seed=int(seeds[2]))
+        self._eval_seed = int(seeds[2])
         self.rng = np.random.default_rng(int(seeds[3]))
         info = env_info(self.target_env)
         self.layout = info.layout
@@ -155,6 +158,8 @@ class Loop:
         # where it happened to run.
         context = EpisodeContext("target", self.state.next_eval, evaluation=True,
                                  index=self.state.next_eval // self.budget.eval_every)
+        self.eval_env.task.reseed(int(np.random.SeedSequence(
+            [self._eval_seed, self.state.next_eval]).generate_state(1)[0]))
         return [float(run_episode(self.eval_env, self.method, self.layout, context, learn=False,
                                   observers=self.observers)[0].rewards.sum())
                 for _ in range(self.budget.eval_episodes)]

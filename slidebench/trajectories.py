@@ -5,7 +5,9 @@ Generate Diverse Tasks"): q(z|tau) classifies them, and g(w|z) is scored by log 
 discounted return of the episode that w produced. Episodes may end before the horizon T, so they are
 stored padded to T steps with a step mask. Only recent episodes are kept (a FIFO) because both the
 policy and the generator move: old episodes describe skills and task distributions that no longer
-exist.
+exist. Each episode also keeps the discriminator's verdict on it when it arrived, before q trained on
+it (log q(z|tau) and whether q's guess was z): the generator is scored on those held-out verdicts,
+never on episodes q has fitted.
 """
 
 from __future__ import annotations
@@ -32,13 +34,16 @@ def discounted_return(rewards: np.ndarray, discount: float) -> float:
 
 @dataclass(frozen=True)
 class EpisodeBatch:
-    """B episodes: padded trajectories and, per episode, z, w, log g(w|z) when drawn, return."""
+    """B episodes: padded trajectories and, per episode, z, w, log g(w|z) when drawn, return, and
+    the held-out discriminator verdict (log q(z|tau), guessed right) from before q trained on it."""
 
     trajectories: Trajectories
     z: torch.Tensor
     params: list[Params]
     generator_log_prob: torch.Tensor
     discounted_return: torch.Tensor
+    log_q: torch.Tensor
+    correct: torch.Tensor
 
 
 class TrajectoryBuffer:
@@ -53,6 +58,8 @@ class TrajectoryBuffer:
         self.z = np.zeros(capacity, np.int64)
         self.generator_log_prob = np.zeros(capacity, np.float32)
         self.discounted_return = np.zeros(capacity, np.float32)
+        self.log_q = np.zeros(capacity, np.float32)
+        self.correct = np.zeros(capacity, np.float32)
         self.params: list[Params | None] = [None] * capacity
         self.next = 0
         self.size = 0
@@ -61,8 +68,9 @@ class TrajectoryBuffer:
         return self.size
 
     def add(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray, z: int,
-            params: Params, generator_log_prob: float, discounted_return: float) -> None:
-        """Store one episode of t <= horizon steps: obs [t+1, obs_dim], actions [t, A], rewards [t].
+            params: Params, generator_log_prob: float, discounted_return: float) -> int:
+        """Store one episode of t <= horizon steps: obs [t+1, obs_dim], actions [t, A], rewards [t];
+        returns its slot, for `set_verdict`.
 
         The oldest episode is overwritten once the buffer is full. Padding is zero and masked.
         """
@@ -83,17 +91,31 @@ class TrajectoryBuffer:
         self.params[i] = dict(params)
         self.generator_log_prob[i] = generator_log_prob
         self.discounted_return[i] = discounted_return
+        self.log_q[i] = 0.0
+        self.correct[i] = 0.0
         self.next = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
+        return i
+
+    def set_verdict(self, slot: int, log_q: float, correct: bool) -> None:
+        """Record the held-out discriminator verdict on the episode in `slot`."""
+        self.log_q[slot] = log_q
+        self.correct[slot] = float(correct)
+
+    def recent(self, n: int) -> np.ndarray:
+        """Slots of the min(n, size) most recent episodes, oldest first."""
+        n = min(n, self.size)
+        return (self.next - n + np.arange(n)) % self.capacity
 
     def sample(self, batch_size: int, rng: np.random.Generator) -> EpisodeBatch:
         """Uniform episodes from the buffer, without replacement while there are enough."""
         if self.size == 0:
             raise ValueError("cannot sample from an empty TrajectoryBuffer")
         index = rng.choice(self.size, size=batch_size, replace=batch_size > self.size)
-        return self._batch(index)
+        return self.batch(index)
 
-    def _batch(self, index: np.ndarray) -> EpisodeBatch:
+    def batch(self, index: np.ndarray) -> EpisodeBatch:
+        """The episodes in these slots."""
         trajectories = {
             "obs": torch.from_numpy(self.obs[index]),
             "actions": torch.from_numpy(self.actions[index]),
@@ -106,10 +128,12 @@ class TrajectoryBuffer:
             params=[dict(self.params[i]) for i in index],
             generator_log_prob=torch.from_numpy(self.generator_log_prob[index]),
             discounted_return=torch.from_numpy(self.discounted_return[index]),
+            log_q=torch.from_numpy(self.log_q[index]),
+            correct=torch.from_numpy(self.correct[index]),
         )
 
     _ARRAYS = ("obs", "actions", "rewards", "step_mask", "z", "generator_log_prob",
-               "discounted_return")
+               "discounted_return", "log_q", "correct")
 
     def state_dict(self) -> dict[str, Any]:
         """Copies of every stored field and the ring position."""

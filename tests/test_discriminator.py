@@ -87,16 +87,18 @@ def test_log_prob_is_a_normalised_posterior() -> None:
     assert not log_prob.requires_grad
 
 
-def test_score_and_update_scores_with_the_weights_before_the_step() -> None:
+def test_score_is_the_verdict_of_the_weights_before_any_step() -> None:
     rng = np.random.default_rng(3)
     learner = DiscriminatorLearner(LAYOUT, ACT_DIM, 4, seed=0)
     z = rng.integers(4, size=16)
     traj = _episodes(z, rng, "actions")
-    before = learner.log_prob(traj, torch.as_tensor(z))
-    log_q, metrics = learner.score_and_update(traj, torch.as_tensor(z))
-    torch.testing.assert_close(log_q, before)
-    assert not torch.allclose(learner.log_prob(traj, torch.as_tensor(z)), before)
-    assert metrics["loss"] == pytest.approx(-before.mean().item(), rel=1e-5)
+    log_q, correct = learner.score(traj, torch.as_tensor(z))
+    logits = learner.net({k: torch.as_tensor(v).float() for k, v in traj.items()})
+    torch.testing.assert_close(correct, logits.argmax(-1) == torch.as_tensor(z))
+    metrics = learner.update(traj, torch.as_tensor(z))
+    assert metrics["loss"] == pytest.approx(-log_q.mean().item(), rel=1e-5)
+    assert metrics["accuracy"] == pytest.approx(correct.float().mean().item())
+    assert not torch.allclose(learner.log_prob(traj, torch.as_tensor(z)), log_q)
 
 
 def test_padding_beyond_the_last_step_is_ignored() -> None:
@@ -167,7 +169,7 @@ def test_buffer_pads_masks_and_forgets_the_oldest() -> None:
     for tag, steps in enumerate([20, 4, 0, 7]):
         _add(buffer, steps, float(tag))
     assert len(buffer) == 3
-    batch = buffer._batch(np.arange(3))
+    batch = buffer.batch(np.arange(3))
     assert sorted(batch.z.tolist()) == [1, 2, 3]
     by_tag = {int(z): i for i, z in enumerate(batch.z.tolist())}
     i = by_tag[3]
@@ -181,6 +183,18 @@ def test_buffer_pads_masks_and_forgets_the_oldest() -> None:
     assert batch.generator_log_prob[i].item() == -3.0 and batch.discounted_return[i].item() == 6.0
     with pytest.raises(ValueError):
         _add(buffer, HORIZON + 1, 9.0)
+
+
+def test_buffer_keeps_verdicts_and_knows_its_most_recent_episodes() -> None:
+    buffer = TrajectoryBuffer(capacity=4, obs_dim=LAYOUT.flat_dim, act_dim=3, horizon=HORIZON)
+    for tag in range(6):
+        _add(buffer, 2, float(tag))
+        buffer.set_verdict(int(buffer.recent(1)[0]), -float(tag), correct=tag % 2 == 0)
+    recent = buffer.batch(buffer.recent(3))
+    assert recent.z.tolist() == [3, 4, 5]                     # oldest first, across the wrap
+    assert recent.log_q.tolist() == [-3.0, -4.0, -5.0]
+    assert recent.correct.tolist() == [0.0, 1.0, 0.0]
+    assert buffer.batch(buffer.recent(10)).z.tolist() == [2, 3, 4, 5]
 
 
 def test_buffer_sampling_is_seeded_and_state_round_trips() -> None:

@@ -9,7 +9,7 @@ import pytest
 import torch
 from scipy import stats
 
-from slidebench.envs.spec import TaskSpace, families, task_space
+from slidebench.envs.spec import Parameter, TaskSpace, families, task_space
 from slidebench.generator import (
     GeneratorConfig,
     GeneratorLearner,
@@ -19,6 +19,7 @@ from slidebench.generator import (
     generator_loss,
     generator_score,
     importance_weight,
+    leave_one_out_baseline,
     max_entropy,
 )
 
@@ -36,7 +37,7 @@ def _spread(generator: TaskGenerator, scale: float, seed: int = 0) -> TaskGenera
 
 
 def _narrow(generator: TaskGenerator, seed: int = 0) -> TaskGenerator:
-    """A low-entropy start, not saturated: first choices favoured, stds ~17% of each range."""
+    """A low-entropy start, not saturated: first choices favoured, stds ~6% of each range."""
     g = torch.Generator().manual_seed(seed)
     layout, head = generator.layout, generator.net[-1]
     with torch.no_grad():
@@ -45,7 +46,7 @@ def _narrow(generator: TaskGenerator, seed: int = 0) -> TaskGenerator:
         first_choices = torch.cumsum(torch.tensor([0] + [len(p.choices) for p in
                                                          layout.categorical[:-1]]), 0)
         head.bias[first_choices] = 3.0
-        head.bias[layout.n_logits + len(layout.continuous):] = 0.5
+        head.bias[layout.n_logits + len(layout.continuous):] = 0.0
     return generator
 
 
@@ -80,10 +81,26 @@ def test_uniform_is_the_entropy_ceiling() -> None:
 # --------------------------------------------------------------------------- the generator
 
 
-def test_max_entropy_counts_only_categorical_choices() -> None:
-    assert max_entropy(task_space("PushEnv")) == pytest.approx(math.log(3) + 2 * math.log(4))
-    assert max_entropy(task_space("TidyEnv")) == pytest.approx(
-        math.log(3) + 2 * math.log(4) + 3 * math.log(5))
+def test_max_entropy_counts_choices_and_ln2_per_continuous_parameter() -> None:
+    """Continuous parameters are measured on [-1, 1]: a uniform one is ln 2 nats, so both families
+    leave every H_bar of the paper's ablation (1..5) feasible with room to spare."""
+    push, tidy = max_entropy(task_space("PushEnv")), max_entropy(task_space("TidyEnv"))
+    assert push == pytest.approx(math.log(3) + 2 * math.log(4) + 12 * math.log(2))
+    assert tidy == pytest.approx(math.log(3) + 2 * math.log(4) + 3 * math.log(5) + 6 * math.log(2))
+    assert min(push, tidy) > 5.0 + 6.0
+
+
+def test_continuous_entropy_and_density_are_on_the_minus_one_one_range() -> None:
+    """A near-uniform skill reaches ln 2 per continuous parameter, and its log-density of any w is
+    -ln 2 per continuous parameter (plus the categorical terms)."""
+    space = TaskSpace("toy", (Parameter("x", "continuous", "a length", low=0.0, high=10.0),))
+    generator = TaskGenerator(space, n_skills=1)
+    with torch.no_grad():
+        generator.net[-1].bias[1] = 20.0                       # std at its ceiling: uniform
+        entropy = generator.entropy(torch.zeros(1, dtype=torch.long))
+        log_prob = generator.log_prob(torch.zeros(1, dtype=torch.long), [{"x": 3.0}])
+    assert entropy.item() == pytest.approx(math.log(2.0), abs=1e-4)
+    assert log_prob.item() == pytest.approx(-math.log(2.0), abs=3e-3)     # std 4: ~uniform
 
 
 @pytest.mark.parametrize("family", families())
@@ -126,8 +143,9 @@ def test_sample_log_prob_is_the_distributions_log_prob(family: str) -> None:
         for p in space.parameters:
             if p.kind == "categorical":
                 value = torch.tensor([p.choices.index(w[p.name]) for w in params])
-            else:
+            else:   # the marginal is of x in [0, 1]; log g is of 2x - 1 in [-1, 1]
                 value = torch.tensor([_normalised(space, w, p.name) for w in params])
+                by_hand -= math.log(2.0)
             by_hand += dists[p.name].log_prob(value)
     torch.testing.assert_close(log_prob, by_hand)
     torch.testing.assert_close(generator.log_prob(z, params).detach(), log_prob)
@@ -189,6 +207,41 @@ def test_alpha_loss_lowers_alpha_above_target_and_raises_it_below() -> None:
         assert math.copysign(1.0, log_alpha.grad.item()) == sign  # gradient descent: -sign
 
 
+def test_leave_one_out_baseline_never_contains_the_episode_itself() -> None:
+    """Per skill: the mean of the skill's other episodes; a skill seen once falls back to the
+    mean of all other episodes; changing an episode's score never moves its own baseline."""
+    z = torch.tensor([0, 0, 0, 1, 2, 2])
+    score = torch.tensor([1.0, 2.0, 6.0, 10.0, -1.0, 3.0])
+    b = leave_one_out_baseline(z, score, n_skills=4)
+    torch.testing.assert_close(b, torch.tensor([4.0, 3.5, 1.5, 11.0 / 5.0, 3.0, -1.0]))
+    for i in range(len(score)):
+        moved = score.clone()
+        moved[i] += 100.0
+        assert leave_one_out_baseline(z, moved, 4)[i] == b[i]
+    torch.testing.assert_close(leave_one_out_baseline(torch.tensor([3]), torch.tensor([2.0]), 4),
+                               torch.tensor([2.0]))                 # alone: advantage 0
+
+
+def test_leave_one_out_reinforce_is_unbiased() -> None:
+    """Averaged over many draws, the estimator with the leave-one-out baseline matches the exact
+    gradient of E[score] for a categorical with a skill-dependent score (a baseline that
+    contained the sample would shrink it)."""
+    logits = torch.tensor([0.3, -0.2, 0.1], requires_grad=True)
+    values = torch.tensor([1.0, 0.0, 3.0])
+    exact = torch.autograd.grad((logits.softmax(-1) * values).sum(), logits)[0]
+    gen = torch.Generator().manual_seed(0)
+    draws, n = 4000, 4
+    estimate = torch.zeros(3)
+    for _ in range(draws):
+        dist = torch.distributions.Categorical(logits=logits)
+        sample = torch.multinomial(dist.probs.detach(), n, replacement=True, generator=gen)
+        score = values[sample]
+        b = leave_one_out_baseline(torch.zeros(n, dtype=torch.long), score, n_skills=1)
+        surrogate = ((score - b) * dist.log_prob(sample)).mean()
+        estimate += torch.autograd.grad(surrogate, logits)[0] / draws
+    torch.testing.assert_close(estimate, exact, atol=0.03, rtol=0.0)
+
+
 def test_importance_weight_is_truncated_and_detached() -> None:
     log_prob = torch.tensor([0.0, 0.0, 0.0], requires_grad=True)
     w = importance_weight(log_prob, torch.tensor([0.0, 1.0, -5.0]), clip=2.0)
@@ -226,7 +279,7 @@ def _train(learner: GeneratorLearner, score_fn, updates: int, seed: int, n_skill
     return history
 
 
-@pytest.mark.parametrize(("target", "pull"), [(3.0, 1.0), (-5.0, 10.0)])
+@pytest.mark.parametrize(("target", "pull"), [(3.0, 10.0), (-3.0, 30.0)])
 def test_alpha_holds_entropy_at_target_against_a_pulling_score(target: float, pull: float
                                                                 ) -> None:
     """The SAC-style alpha makes H_bar a floor: with a score that rewards narrow task
@@ -242,18 +295,51 @@ def test_alpha_holds_entropy_at_target_against_a_pulling_score(target: float, pu
 
 def test_entropy_term_alone_raises_entropy_and_alpha_falls() -> None:
     """With only alpha*H(w|z) in J nothing pulls H down: from a narrow start it climbs past H_bar
-    (3) to the space's maximum (3.87), and alpha shrinks once H exceeds H_bar."""
+    (3) to the space's maximum (12.19), and alpha shrinks once H exceeds H_bar."""
     space = task_space("PushEnv")
     cfg = GeneratorConfig(lr=1e-2, alpha_lr=1e-2, target_entropy=3.0,
                           use_inter_skill_diversity=False, use_feasibility=False)
     learner = GeneratorLearner(space, 4, cfg, seed=0)
     _narrow(learner.generator)
     start = learner.generator.entropy(torch.arange(4)).mean().item()
-    assert start < 0.0
+    assert start < 3.0 - 1.0
     history = _train(learner, lambda z, p: torch.zeros(len(z)), 200, seed=0, n_skills=4, batch=8)
     assert history[-1]["entropy"] > learner.generator.max_entropy - 0.05
     crossed = next(i for i, m in enumerate(history) if m["entropy"] > 3.0)
     assert history[-1]["alpha"] < history[crossed]["alpha"]
+
+
+def test_generator_specialises_at_the_papers_target_entropy() -> None:
+    """At H_bar = 3 (the paper's value) on PushEnv, with a score that rewards one object category
+    per skill and a window of every goal coordinate, g puts >= 0.9 of each skill's probability on
+    its category while H(w|z) holds at H_bar (mean of the last 250 updates within 0.5 nats): the
+    entropy units leave the room the paper's "concentrated distribution of object types and goal
+    locations" needs (with continuous parameters measured on [0, 1] H_bar = 3 left 0.87 nats)."""
+    space = task_space("PushEnv")
+    category = space["object0_category"]
+    favourite = ["can", "box", "dish", "can"]
+    goals = [p for p in space.parameters if "goal_x" in p.name or "goal_y" in p.name]
+
+    def score(z: torch.Tensor, params: list[dict]) -> torch.Tensor:
+        out = []
+        for k, w in zip(z.tolist(), params, strict=True):
+            s = 2.0 * float(w[category.name] == favourite[k])
+            for j, p in enumerate(goals):
+                s += float(abs(_normalised(space, w, p.name) - 0.2 - 0.2 * ((k + j) % 4)) < 0.1)
+            out.append(s)
+        return torch.tensor(out)
+
+    cfg = GeneratorConfig(lr=3e-3, alpha_lr=3e-3, target_entropy=3.0,
+                          use_inter_skill_diversity=False)
+    learner = GeneratorLearner(space, 4, cfg, seed=0)
+    history = _train(learner, score, 1000, seed=0, n_skills=4)
+    with torch.no_grad():
+        probs = learner.generator.distributions(torch.arange(4))[category.name].probs
+    for k, choice in enumerate(favourite):
+        assert probs[k, category.choices.index(choice)] >= 0.9
+    settled = np.mean([m["entropy"] for m in history[-250:]])
+    assert abs(settled - 3.0) < 0.5
+    assert history[-1]["entropy_uniform"] == pytest.approx(max_entropy(space))
 
 
 def test_reinforce_moves_each_skill_toward_its_rewarded_category() -> None:
@@ -326,4 +412,4 @@ def test_state_dict_round_trip_is_exact() -> None:
     _assert_same_state(restored.state_dict(), saved)
     assert _some_updates(original, 2) == _some_updates(restored, 2)
     _assert_same_state(original.state_dict(), restored.state_dict())
-    assert not torch.equal(saved["baseline"], original.baseline)  # the snapshot did not move
+    assert not torch.equal(saved["log_alpha"], original.log_alpha)  # the snapshot did not move

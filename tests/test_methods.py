@@ -314,3 +314,62 @@ def test_actions_stay_within_the_envs_bounds(run_config, method: str) -> None:
     taken = np.stack(actions)
     assert (taken >= spec.minimum).all() and (taken <= spec.maximum).all()
     assert (taken[:, 3] < 0.5).any() and (taken[:, 3] > 0.5).any()
+
+
+# ----- SLIDE: the generator is scored on episodes q has not trained on --------------------------
+
+
+def _slide(run_config, *overrides: str) -> Slide:
+    cfg = run_config("method=slide", "method.n_skills=4", *overrides)["method"]
+    loop = loop_module.Loop(lambda info: Slide(info, cfg, 0), "PushEnv-B", 0,
+                            loop_module.Budget(0, 1, 1, 1, 1), lambda *a: None, lambda *a: None,
+                            lambda: None)
+    return loop.method
+
+
+def _feed(method: Slide, episodes: int, tau_tells_z: bool, seed: int = 0) -> list[dict]:
+    """Synthetic pre-training episodes: observations random, or the gripper set by the skill."""
+    rng = np.random.default_rng(seed)
+    layout, horizon = method.info.layout, method.info.horizon
+    history = []
+    for _ in range(episodes):
+        params = method.begin_episode("pretrain", rng)(rng)
+        gripper = rng.standard_normal((horizon + 1, layout.gripper_dim))
+        if tau_tells_z:
+            gripper[:] = method.z
+        objects = rng.standard_normal((horizon + 1, layout.n_slots, layout.object_dim))
+        obs = np.stack([layout.flatten({"gripper": g, "objects": o,
+                                        "object_mask": np.ones(layout.n_slots)})
+                        for g, o in zip(gripper, objects, strict=True)]).astype(np.float32)
+        episode = loop_module.Episode(obs, rng.uniform(-1, 1, (horizon, method.info.act_dim)),
+                                      np.zeros(horizon, np.float32), params, terminated=False)
+        history.append(method.end_episode(episode, "pretrain"))
+    return history
+
+
+def test_slide_scores_each_episode_before_the_discriminator_trains_on_it(run_config) -> None:
+    """The verdict the generator learns from is q's log q(z|tau) from before q's step that
+    includes the episode, and held-out accuracy stays near chance when tau says nothing of z
+    (scoring replayed episodes read up to 5x chance at K = 64: memorisation)."""
+    method = _slide(run_config, "method.generator_window=64", "method.discriminator.lr=3e-3",
+                    "method.generator_learner.batch_size=32")
+    before = copy.deepcopy(method.discriminator)
+    history = _feed(method, 1, tau_tells_z=False)
+    slot = int(method.episodes.recent(1)[0])
+    episode = method.episodes.batch(np.array([slot]))
+    expected = before.log_prob(episode.trajectories, episode.z)
+    assert float(episode.log_q[0]) == pytest.approx(float(expected[0]), abs=1e-6)
+    assert float(method.discriminator.log_prob(episode.trajectories, episode.z)[0]) != \
+        pytest.approx(float(expected[0]), abs=1e-6)          # q has moved since
+    history += _feed(method, 299, tau_tells_z=False, seed=1)
+    accuracy = [m["discriminator/heldout_accuracy"] for m in history[100:]]
+    assert max(accuracy) < 2 * 0.25
+    assert all(m["generator/entropy_uniform"] > 12.0 for m in history)
+
+
+def test_slide_heldout_accuracy_rises_when_tau_tells_z(run_config) -> None:
+    method = _slide(run_config, "method.generator_window=64", "method.discriminator.lr=3e-3",
+                    "method.generator_learner.batch_size=32")
+    history = _feed(method, 300, tau_tells_z=True)
+    assert history[-1]["discriminator/heldout_accuracy"] > 0.9
+    assert history[-1]["discriminator/heldout_log_q"] > math.log(0.5)

@@ -16,6 +16,7 @@ from hydra.errors import ConfigCompositionException
 
 from slidebench import methods
 from slidebench.loop import Budget, Loop
+from slidebench.record import read_episodes
 from slidebench.run import run
 
 TINY = ["budget.pretrain_iters=60", "budget.target_iters=60", "budget.eval_every=20",
@@ -100,6 +101,27 @@ def test_evaluation_leaves_training_alone(tmp_path: Path, run_config) -> None:
     more = run(run_config("method=hrl", f"run_dir={tmp_path / 'b'}", "budget.eval_every=40",
                           "budget.eval_episodes=3", *tiny))
     assert (once / "metrics.jsonl").read_text() == (more / "metrics.jsonl").read_text()
+
+
+def test_an_evaluation_round_does_not_depend_on_the_rounds_before(tmp_path: Path,
+                                                                   run_config) -> None:
+    """eval_every changes which rounds exist, never what they see or return: each round draws
+    its initial states from (run seed, round iteration)."""
+    tiny = [o for o in TINY if not o.startswith(("budget.eval", "method.episode_buffer",
+                                                 "method.generator_learner", "record"))]
+    rounds = []
+    for every in (20, 40):
+        path = run(run_config("method=hrl", f"run_dir={tmp_path / str(every)}", "record=true",
+                              f"budget.eval_every={every}", "budget.eval_episodes=3", *tiny))
+        by_round: dict[int, list] = {}
+        for episode in read_episodes(path, evaluation=True):
+            by_round.setdefault(episode.iteration, []).append(episode)
+        rounds.append(by_round)
+    assert set(rounds[1]) == {0, 40} and set(rounds[1]) < set(rounds[0])
+    for iteration, episodes in rounds[1].items():
+        for a, b in zip(rounds[0][iteration], episodes, strict=True):
+            np.testing.assert_array_equal(a.states, b.states)
+            assert a.episode_return == b.episode_return
 
 
 def test_pretrained_skills_are_reused(tmp_path: Path, run_config) -> None:

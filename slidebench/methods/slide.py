@@ -1,11 +1,18 @@
 """SLIDE (Fang et al., RSS 2021): skills trained in tasks generated per skill, then composed.
 
 Pre-training (Algorithm 1): each episode draws z ~ p(z) (uniform over K), w ~ g(w|z), runs the
-skill policy pi_l(a|s,z) in M(w) with SAC updates at every step on the task's own reward; after
-the episode the task discriminator q(z|tau) takes a cross-entropy step and the generator a step on
-J = E[log q(z|tau)] + alpha H(w|z) + E[sum_t gamma^t r_t] (score function for the first and last
-terms, analytic entropy), and alpha a step towards H(w|z) = H_bar. The target stage is the shared
-hierarchy (DQN over skills, skills finetuned).
+skill policy pi_l(a|s,z) in M(w) with SAC updates at every step on the task's own reward. After
+the episode, the task discriminator q(z|tau) first scores it (log q(z|tau), before q has trained on
+it), then takes a cross-entropy step on a minibatch of recent episodes; the generator takes a step
+on J = E[log q(z|tau)] + alpha H(w|z) + E[sum_t gamma^t r_t] (score function for the first and
+last terms, analytic entropy) from a minibatch of a short window of the most recent episodes,
+each scored when it arrived; alpha takes a step towards H(w|z) = H_bar. The target stage is the
+shared hierarchy (DQN over skills, skills finetuned).
+
+Why held-out scores: an episode q has trained on scores well above what q would give a new episode
+of the same skill (q memorises), so scoring replayed episodes rewards g for nothing. The verdicts
+on arrival also give `discriminator/heldout_accuracy`, the diversity the generator really sees
+(chance is 1/K).
 
 `generator: uniform` replaces g by uniform sampling over W: the paper's Uniform baseline.
 """
@@ -41,7 +48,14 @@ class SlideConfig:
     gamma: float = 0.99
     """Discount of the feasibility term sum_t gamma^t r_t; our choice, SAC's discount."""
     episode_buffer: int = 1024
-    """Recent episodes kept for discriminator and generator minibatches; our choice (8 batches)."""
+    """Recent episodes kept for discriminator minibatches; our choice (8 batches of 128: q sees
+    each episode ~128 times, which is why the generator is scored on held-out verdicts)."""
+    generator_window: int = 256
+    """The most recent episodes the generator's minibatches are drawn from; our choice: 2 batches,
+    so its REINFORCE gradient is near-on-policy (episodes at most 256 generator updates and ~5k
+    skill updates old; the importance weight corrects g's change since, nothing corrects the skill
+    policy's) while the leave-one-out per-skill baseline still sees ~4 episodes per skill at
+    K = 64. A window longer than `episode_buffer` is the whole buffer."""
 
 
 @register("slide")
@@ -57,9 +71,10 @@ class Slide(SkillActing):
             "discriminator": DiscriminatorConfig, "stage": StageConfig}, device)
         self.stage: StageConfig = sections["stage"]
         k = check_n_skills(self.cfg.n_skills)
-        if self.cfg.episode_buffer < 1:
-            raise ValueError(f"method.episode_buffer: got {self.cfg.episode_buffer}, expected a "
-                             "positive integer (episodes kept for q and g)")
+        for key in ("episode_buffer", "generator_window"):
+            if getattr(self.cfg, key) < 1:
+                raise ValueError(f"method.{key}: got {getattr(self.cfg, key)}, expected a "
+                                 "positive integer (episodes kept for q and g)")
         seeds = [int(s) for s in np.random.SeedSequence(seed).generate_state(5)]
         self.info = info
         self.skills = SACLearner(info.layout, info.act_dim, k, sections["sac"], seeds[0],
@@ -96,16 +111,24 @@ class Slide(SkillActing):
         z = torch.tensor([self.z])
         with torch.no_grad():
             behaviour = float(self.generator.generator.log_prob(z, [episode.params])[0])
-        self.episodes.add(episode.obs, episode.actions, episode.rewards, self.z, episode.params,
-                          behaviour, discounted_return(episode.rewards, self.cfg.gamma))
+        slot = self.episodes.add(episode.obs, episode.actions, episode.rewards, self.z,
+                                 episode.params, behaviour,
+                                 discounted_return(episode.rewards, self.cfg.gamma))
+        fresh = self.episodes.batch(np.array([slot]))
+        log_q, correct = self.discriminator.score(fresh.trajectories, fresh.z)
+        self.episodes.set_verdict(slot, float(log_q[0]), bool(correct[0]))
         batch = self.episodes.sample(min(self.batch, len(self.episodes)), self.rng)
-        # Algorithm 1: score the batch with q before q's own update, then step g on that score.
-        log_q, disc_metrics = self.discriminator.score_and_update(batch.trajectories, batch.z)
-        metrics = {f"discriminator/{k}": v for k, v in disc_metrics.items()}
+        metrics = {f"discriminator/{k}": v for k, v in self.discriminator.update(
+            batch.trajectories, batch.z).items()}
+        window = self.episodes.batch(self.episodes.recent(self.cfg.generator_window))
+        metrics["discriminator/heldout_accuracy"] = float(window.correct.mean())
+        metrics["discriminator/heldout_log_q"] = float(window.log_q.mean())
         if self.cfg.generator == "learned":
+            rows = self.rng.choice(len(window.z), size=min(self.batch, len(window.z)),
+                                   replace=False)
             metrics.update({f"generator/{k}": v for k, v in self.generator.update(
-                batch.z, batch.params, log_q, batch.discounted_return,
-                batch.generator_log_prob).items()})
+                window.z, window.params, window.log_q, window.discounted_return,
+                window.generator_log_prob, torch.from_numpy(rows)).items()})
         return metrics
 
     # ----- checkpoints ------------------------------------------------------------------------

@@ -13,4 +13,5 @@ name: slide
 n_skills: 64             # K (paper, "Implementation Details")
 generator: learned       # learned | uniform (uniform = the paper's Uniform baseline)
 gamma: 0.99              # discount of the feasibility term (our choice: SAC's)
-episode_buffer: 1024     # recent episodes for q and g minibatches (our choice)
+episode_buffer: 1024     # recent episodes for q's minibatches (our choice)
+generator_window: 256    # most recent episodes for g's minibatches: near-on-policy (our choice)

@@ -14,3 +14,4 @@ name: uniform
 n_skills: 64             # K (paper, "Implementation Details")
 gamma: 0.99              # as slide.yaml (only SLIDE's generator objective uses it)
 episode_buffer: 1024     # as slide.yaml: recent episodes for q's minibatches
+generator_window: 256    # as slide.yaml (unused: the generator is uniform)
