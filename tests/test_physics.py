@@ -67,3 +67,29 @@ def test_an_unplaceable_parameter_set_is_one_error_naming_the_parameters() -> No
     env.task._avoid_regions = lambda params: [(np.zeros(2), 1.0)]   # no room anywhere
     with pytest.raises(ValueError, match="no placement.*restarts.*can_goal_size"):
         env.reset()
+
+
+def test_each_category_slides_on_the_table_with_its_own_friction() -> None:
+    # Regression: the table's friction 0.8 out-ranked the can's and dish's 0.5 (MuJoCo takes the
+    # pair's larger friction), so a 0.5 m/s slide went 1.15 / 1.06 / 1.50 cm for can / box / dish.
+    from slidebench.envs.objects import CATEGORY_SPECS
+
+    v0 = 0.5
+    for category in ("can", "box", "dish"):
+        params = {"object0_category": category, "object1_category": "none",
+                  "object2_category": "none", "object0_size": 0.03}
+        env = slidebench.make_env("PushEnv", seed=0, params=lambda rng, p=params: {
+            **slidebench.task_space("PushEnv").sample(rng), **p})
+        env.reset()
+        task, d = env.task, env.physics.data.ptr
+        import mujoco
+
+        m = env.physics.model.ptr
+        adr, dof = task._ids["slot_qpos"][0], task._ids["slot_dof"][0]
+        d.qpos[adr:adr + 2] = (0.0, 0.0)
+        d.qvel[:] = 0.0
+        d.qvel[dof] = v0
+        mujoco.mj_step(m, d, 400)      # 2 s: long enough to stop
+        slid = float(d.qpos[adr]) - 0.0
+        expected = v0 ** 2 / (2 * CATEGORY_SPECS[category].friction * 9.81)
+        assert slid == pytest.approx(expected, rel=0.15), (category, slid, expected)

@@ -55,10 +55,15 @@ CATEGORY_SPECS = {
     "box": Category("box", mujoco.mjtGeom.mjGEOM_BOX, 1.0, 1.0, 400.0, 0.9),
     "dish": Category("dish", mujoco.mjtGeom.mjGEOM_CYLINDER, 1.3, 0.5, 900.0, 0.5),
 }
-# Our choice: the stiffest contact time constant MuJoCo honours at the 10 ms physics step. It
-# silently raises any time constant below 2 x timestep, so the 0.01 written before ran as 0.02;
-# written as 0.02 it means what it says (and still holds at the finer 5 ms Motion).
-CONTACT_SOLREF = (0.02, 1.0)
+# Our choice: the stiffest contact time constant MuJoCo honours at the 5 ms physics step (it
+# silently raises any time constant below 2 x timestep). Every colliding geom of the scene
+# (objects, gripper, table, racks) uses these, so each pair's mix is the same.
+CONTACT_SOLREF = (0.01, 1.0)
+# Our choice: near-hard contacts. MuJoCo's contact softness R = (1 - d) / d x (the pair's inverse
+# mass), so with the default d = 0.95 a light object squeezed between the heavy arm and the table
+# yields in proportion to the force on it (a 25 g can sank 31 mm); d = 0.999 is 50x stiffer
+# against the same force. Issue 14, measured with tests/test_contacts.py.
+CONTACT_SOLIMP = (0.99, 0.999, 0.001, 0.5, 2.0)
 PARK_Z = -2.0      # hidden (empty-slot) objects float here, gravity-compensated, without contacts
 
 
@@ -87,7 +92,7 @@ class ObjectSlot(composer.Entity):
         self._geom = self._body.add(
             "geom", name="geom", type="box", size=spec.half_extents(0.03), density=spec.density,
             friction=(spec.friction, 0.005, 0.002), condim=6, rgba=(0.5, 0.5, 0.5, 1.0),
-            solref=CONTACT_SOLREF)
+            solref=CONTACT_SOLREF, solimp=CONTACT_SOLIMP)
 
     @property
     def mjcf_model(self) -> mjcf.RootElement:

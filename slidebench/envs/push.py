@@ -31,6 +31,8 @@ REWARD_SCALE = 5.0   # reward per metre of progress; our choice: an object ~0.3 
 GOAL_MARGIN = 0.04   # objects start at least this far outside a present category's goal disc, m
 TRAVEL_Z = 0.14      # oracle: travel height, above the tallest can (0.07 m)
 CLOSE = 0.015        # oracle: a waypoint counts as reached within this distance
+PUSH_Z = 0.012       # oracle: fingertip height while pushing
+PUSH_STEP = 0.08     # oracle: travel per pushing step (our choice: 0.15 m steps knocked boxes over)
 
 
 def goal_distance(xy: np.ndarray, goal: np.ndarray, goal_size: float) -> float:
@@ -131,7 +133,7 @@ class PushOracle:
         u = to_goal / max(np.linalg.norm(to_goal), 1e-6)
         reach = objs.CATEGORY_SPECS[category].footprint_radius(size) + 0.02
         behind = pos[:2] - u * reach
-        push_z = 0.012
+        push_z = PUSH_Z
         offset = tip[:2] - behind
         lateral = abs(offset[0] * u[1] - offset[1] * u[0])
         along = float(np.dot(tip[:2] - pos[:2], u))
@@ -151,4 +153,4 @@ class PushOracle:
                 return self.task.workspace.to_action(np.array([*behind, push_z]))
         distance = float(np.linalg.norm(to_goal))
         return self.task.workspace.to_action(
-            np.array([*(tip[:2] + u * min(distance, 0.15)), push_z]))
+            np.array([*(tip[:2] + u * min(distance, PUSH_STEP)), push_z]))

@@ -80,7 +80,7 @@ class Sawyer(composer.Entity):
         hand = self._hand
         hand.add("geom", name="gripper_base", type="box", size=GRIPPER_BASE_HALF,
                  pos=(0, 0, GRIPPER_BASE_HALF[2]), mass=0.3, contype=1, conaffinity=1,
-                 rgba=(0.15, 0.15, 0.15, 1))
+                 solref=objs.CONTACT_SOLREF, solimp=objs.CONTACT_SOLIMP, rgba=(0.15, 0.15, 0.15, 1))
         finger_z = 2 * GRIPPER_BASE_HALF[2] + FINGER_HALF[2]
         self._fingers = []
         self._finger_geoms = []
@@ -97,7 +97,7 @@ class Sawyer(composer.Entity):
             self._finger_geoms.append(finger.add(
                 "geom", name=f"{side}_finger_pad", type="box", size=FINGER_HALF, mass=0.05,
                 contype=1, conaffinity=1, friction=(1.5, 0.01, 0.001), condim=4,
-                solref=objs.CONTACT_SOLREF, rgba=(0.3, 0.3, 0.3, 1)))
+                solref=objs.CONTACT_SOLREF, solimp=objs.CONTACT_SOLIMP, rgba=(0.3, 0.3, 0.3, 1)))
         self._tip_site = hand.add("site", name="tip", pos=(0, 0, TIP_BELOW_HAND), size=(0.005,),
                                   rgba=(1, 1, 0, 0.5), group=4)
         self._finger_actuators = [

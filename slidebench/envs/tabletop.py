@@ -10,6 +10,7 @@ along a smooth straight path between chunks) instead of one Python hook call per
 from __future__ import annotations
 
 import abc
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -35,28 +36,48 @@ PLACE_TRIES = 200                # draws per object before a placement restarts 
 PLACE_RESTARTS = 50              # whole-placement restarts before an error (our choice)
 PLACE_CLEARANCE = 0.01           # gap between two objects' footprint circles at reset, m
 HIDDEN = np.array([0.0, 0.0, -1.0])   # where markers of absent categories go (below the table)
+# Our choice: below every category's friction (0.5 .. 0.9), because MuJoCo takes the larger of a
+# pair's frictions: with the 0.8 used before, cans and dishes slid like boxes (issue 14).
+TABLE_FRICTION = (0.3, 0.005, 0.0001)
+# The hand weld (our choice): the 20 ms time constant tracks the 0.15 m cosine steps; impedance
+# 0.3 instead of MuJoCo's 0.95 makes the weld yield 50x more to a given force than the contacts
+# (objects.CONTACT_SOLIMP), so a target held off by the table or a shelf bends the weld, not the
+# contact. Tracking in free motion barely changes (the target lead decides it).
+WELD_SOLREF = (0.02, 1.0)
+WELD_SOLIMP = (0.3, 0.3, 0.001, 0.5, 2.0)
 
 ParamsSource = Mapping[str, Any] | Callable[[np.random.Generator], Mapping[str, Any]] | None
 
 
 @dataclass(frozen=True)
 class Motion:
-    """Physics timing of one control step and the end-effector speed limit.
+    """Physics timing of one control step, the end-effector speed limit and the hand-target lead.
 
-    Our choice: 10 ms steps with the implicit-fast integrator, 30 substeps = 0.3 s per control
+    Our choices. 5 ms steps with the implicit-fast integrator, 60 substeps = 0.3 s per control
     step, at most 0.15 m of end-effector travel per step on a cosine velocity profile (peak
     0.79 m/s) so that a pushed object stops within a few cm. The target is re-set every `chunk`
-    substeps (10 chunks per control step). Why 10 ms: the physics is 85-95% of an environment
-    step, and against 5 ms steps (60 substeps) it ran 2x faster with oracle returns unchanged on
-    TidyEnv and within 1-2 standard errors on PushEnv (40 episodes per target, measured in the
-    second session; tasks/README.md). `Motion(timestep=0.005, substeps=60, chunk=5)` is the
-    finer setting.
+    substeps (10 chunks per control step).
+
+    Why 5 ms (10 ms before issue 14): at 0.6-0.8 m/s the gripper moves 6-8 mm per 10 ms step, so
+    a contact with a shelf or an object squeezed against the table is first seen that deep, and
+    MuJoCo's contact time constant cannot go below 2 steps (20 ms); with 5 ms steps and 10 ms
+    contacts the deepest contact under adversarial actions fell from 7-11 mm to 3.4 mm
+    (tests/test_contacts.py). It doubles the physics per control step.
+
+    The lead bound (`max_lead`, `lead_time`) keeps the weld target from running ahead of the
+    fingertip: per axis, the target may lead the tip by `max_lead` plus `lead_time` times the
+    tip's speed along that axis. Free motion needs a lead of about 0.05 s x speed (the target
+    is held for a 30 ms chunk, and the weld lags ~20 ms), so 0.08 s leaves the cosine profile
+    nearly untouched, while a blocked tip (speed ~0) is pulled by at most 4 mm: the weld's
+    force, and with it every contact's penetration, is bounded whatever the action.
     """
 
-    timestep: float = 0.01
-    substeps: int = 30
-    chunk: int = 3
+    timestep: float = 0.005
+    substeps: int = 60
+    chunk: int = 6
     max_travel: float = 0.15
+    max_lead: float = 0.004
+    lead_time: float = 0.08
 
 
 DEFAULT_MOTION = Motion()
@@ -95,10 +116,12 @@ class TableArena(composer.Arena):
         root.visual.quality.offsamples = 0
         root.visual.headlight.ambient = (0.5, 0.5, 0.5)
         root.worldbody.add("geom", name="floor", type="plane", size=(2, 2, 0.1),
-                           pos=(0, 0, -0.75), rgba=(0.8, 0.8, 0.8, 1))
+                           pos=(0, 0, -0.75), rgba=(0.8, 0.8, 0.8, 1),
+                           solref=objs.CONTACT_SOLREF, solimp=objs.CONTACT_SOLIMP)
         self.table = root.worldbody.add(
             "geom", name="table_top", type="box", size=TABLE_HALF, pos=(0, 0, -TABLE_HALF[2]),
-            rgba=(0.72, 0.6, 0.45, 1), friction=(0.8, 0.005, 0.0001))
+            rgba=(0.72, 0.6, 0.45, 1), friction=TABLE_FRICTION,
+            solref=objs.CONTACT_SOLREF, solimp=objs.CONTACT_SOLIMP)
         root.worldbody.add("camera", name="overview", pos=(0.95, 0.0, 0.85),
                            xyaxes=(0, 1, 0, -0.6, 0, 0.8))
         root.worldbody.add("camera", name="top", pos=(0.0, 0.0, 1.3), xyaxes=(0, 1, 0, -1, 0, 0))
@@ -130,7 +153,7 @@ class TabletopTask(composer.Task, abc.ABC):
         self._arena.attach(self._robot).pos = ROBOT_BASE
         self._arena.mjcf_model.equality.add(
             "weld", name="hand_weld", body1=self._arena.mocap, body2=self._robot.hand,
-            relpose=(0, 0, TIP_BELOW_HAND, 0, 1, 0, 0), solref=(0.02, 1))
+            relpose=(0, 0, TIP_BELOW_HAND, 0, 1, 0, 0), solref=WELD_SOLREF, solimp=WELD_SOLIMP)
         self._slots = [objs.ObjectSlot(name=f"object{i}") for i in range(N_SLOTS)]
         for i, slot in enumerate(self._slots):
             # Default pose (qpos0) apart and off the table: resets and the one-off arm settling
@@ -150,6 +173,9 @@ class TabletopTask(composer.Task, abc.ABC):
         self._target = np.array(self.home)
         self._start = np.array(self.home)
         self._home_qpos: np.ndarray | None = None
+        self._m: Any = None                     # the compiled model and a tip-Jacobian buffer,
+        self._jac = np.zeros((3, 0))            # set in after_compile
+        self._tip = self._mocap = 0
         self.set_timesteps(control_timestep=motion.timestep * motion.substeps,
                            physics_timestep=motion.timestep)
         self._observables = {
@@ -271,6 +297,9 @@ class TabletopTask(composer.Task, abc.ABC):
         # Composer compiles again on the first reset: ids and the home posture are per model.
         self._ids = self._resolve_ids(physics)
         self._home_qpos = None
+        self._m = physics.model.ptr
+        self._jac = np.zeros((3, physics.model.nv))
+        self._tip, self._mocap = int(self._ids["tip"]), int(self._ids["mocap"])
 
     def initialize_episode(self, physics: mjcf.Physics, random_state: Any) -> None:
         ids = self._ids
@@ -370,9 +399,21 @@ class TabletopTask(composer.Task, abc.ABC):
         """Family bookkeeping before the physics advances (e.g. previous object positions)."""
 
     def before_chunk(self, d: mujoco.MjData, fraction: float) -> None:
-        """Move the hand target to `fraction` of this step's path (cosine velocity profile)."""
-        s = 0.5 - 0.5 * np.cos(np.pi * fraction)
-        d.mocap_pos[self._ids["mocap"]] = self._start + s * (self._target - self._start)
+        """Move the hand target to `fraction` of this step's path (cosine velocity profile), no
+        farther ahead of the fingertip than `Motion.max_lead` plus `lead_time` x the tip's
+        velocity, per axis (see Motion: this bounds the force the weld presses anything with)."""
+        s = 0.5 - 0.5 * math.cos(math.pi * fraction)
+        tip = d.site_xpos[self._tip]
+        lead = (self._start + s * (self._target - self._start) - tip).tolist()
+        mujoco.mj_jacSite(self._m, d, self._jac, None, self._tip)
+        velocity = (self._jac @ d.qvel).tolist()
+        base, per_speed = self.motion.max_lead, self.motion.lead_time
+        for k in range(3):              # scalar maths: a third of the numpy version's cost
+            v = velocity[k]
+            high = base + per_speed * v if v > 0.0 else base
+            low = -base + per_speed * v if v < 0.0 else -base
+            lead[k] = min(max(lead[k], low), high)
+        d.mocap_pos[self._mocap] = tip + lead
 
     def after_chunk(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
         """Check for a table collision at the state the chunk ended in. mj_step leaves positions

@@ -54,7 +54,8 @@ class TidyTask(TabletopTask):
             for part in ("plate", "leg0", "leg1"):
                 body = arena.mjcf_model.worldbody.add("body", name=f"rack{k}_{part}")
                 body.add("geom", name=f"rack{k}_{part}", type="box", size=(0.05, 0.05, 0.05),
-                         rgba=(0.55, 0.45, 0.35, 1), friction=(0.3, 0.005, 0.0001), priority=1)
+                         rgba=(0.55, 0.45, 0.35, 1), friction=(0.3, 0.005, 0.0001), priority=1,
+                         solref=objs.CONTACT_SOLREF, solimp=objs.CONTACT_SOLIMP)
                 parts[part] = body
             self._rack_bodies.append(parts)
 

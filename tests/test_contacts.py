@@ -1,0 +1,120 @@
+"""The arm cannot push anything through static geometry (issue 14, item 1).
+
+Adversarial actions (uniform-random, full downward strokes with closed fingers, closed fingers
+driven into, onto and under every shelf) on both families: after every physics chunk no contact
+penetrates more than 5 mm, and no gripper geom or object centre ends on the far side of the table
+top or of a shelf it was above or below. Before the fix (an unbounded weld, default contact
+softness, 10 ms steps) the same policies reached 42 mm (PushEnv strokes) and 37 mm (TidyEnv
+shelves), and grippers and boxes crossed shelves.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+import pytest
+
+import slidebench
+
+MAX_PENETRATION = 0.005     # issue 14: "no contact penetrates more than 5 mm at any physics chunk"
+EPISODES = 8
+
+
+def _policies(env, rng: np.random.Generator) -> dict[str, Callable]:
+    spec = env.action_spec()
+    ws = env.task.workspace
+    fingers = spec.shape[0] == 4
+
+    def uniform(_ts):
+        return rng.uniform(spec.minimum, spec.maximum)
+
+    def strokes(_ts):
+        a = rng.uniform(spec.minimum, spec.maximum)
+        a[2] = -1.0 if rng.random() < 0.6 else 1.0
+        if fingers:
+            a[3] = 1.0
+        return a
+
+    out = {"uniform": uniform, "strokes": strokes}
+    if fingers:
+        count = [0]
+
+        def shelves(_ts):
+            count[0] += 1
+            k = count[0]
+            rack = env.task.rack_geometry()[(k // 10) % 2]
+            phase = k % 10
+            x = rack["x"] + rng.uniform(-rack["half_length"], rack["half_length"])
+            y = rack["y"] + rng.uniform(-0.06, 0.06)
+            if phase < 3:                   # in low from the centre side, then up into the shelf
+                z = 0.02 if phase < 2 else 0.35
+                if phase == 0:
+                    y = rack["y"] - np.sign(rack["y"]) * 0.12
+            elif phase < 6:                 # above the shelf, then down through it
+                z = rack["height"] + 0.15 if phase == 3 else -0.01
+            else:
+                z = -0.01
+            a = np.append(ws.to_action(np.array([x, y, z])), 1.0)
+            if phase >= 8:
+                a[:3] = rng.uniform(-1.0, 1.0, 3)
+                a[2] = -1.0
+            return a
+
+        out["shelves"] = shelves
+    return out
+
+
+class _Watch:
+    """Wraps the task's after_chunk: the deepest contact and every crossing of a slab."""
+
+    def __init__(self, env) -> None:
+        self.task = env.task
+        m = env.physics.model.ptr
+        self.floor = m.geom("floor").id
+        self.slabs = [m.geom("table_top").id] + [g for g in range(m.ngeom)
+                                                  if m.geom(g).name.endswith("_plate")]
+        robot = [g for g in range(m.ngeom)
+                 if m.geom(g).name.startswith("sawyer/") and m.geom_contype[g]]
+        self.movers = robot + [m.geom(f"object{i}/geom").id for i in range(3)]
+        self.deepest = 0.0
+        self.crossings: list[str] = []
+        self.side: dict[tuple[int, int], float] = {}
+        self._orig = self.task.after_chunk
+        self.task.after_chunk = self
+
+    def __call__(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        self._orig(m, d)
+        for c in d.contact[:d.ncon]:
+            if self.floor not in (c.geom1, c.geom2) and c.exclude == 0:
+                self.deepest = max(self.deepest, -c.dist)
+        for g in self.movers:
+            if not m.geom_contype[g]:
+                continue
+            p = d.geom_xpos[g]
+            for s in self.slabs:
+                c, h = d.geom_xpos[s], m.geom_size[s]
+                inside = abs(p[0] - c[0]) < h[0] and abs(p[1] - c[1]) < h[1]
+                side = float(np.sign(p[2] - c[2]))
+                before = self.side.get((g, s))
+                if inside and before is not None and before != side:
+                    self.crossings.append(f"{m.geom(g).name} through {m.geom(s).name}")
+                self.side[(g, s)] = side if inside else None  # type: ignore[assignment]
+
+
+@pytest.mark.parametrize("name", ["PushEnv", "TidyEnv"])
+def test_adversarial_actions_penetrate_nothing_deeper_than_5mm(name: str) -> None:
+    env = slidebench.make_env(name, seed=0)
+    env.reset()
+    watch = _Watch(env)
+    rng = np.random.default_rng(0)
+    for policy_name in _policies(env, rng):
+        for _ in range(EPISODES):
+            policy = _policies(env, rng)[policy_name]
+            ts = env.reset()
+            watch.side.clear()
+            while not ts.last():
+                ts = env.step(policy(ts))
+    assert watch.deepest <= MAX_PENETRATION, f"deepest contact {watch.deepest * 1e3:.1f} mm"
+    assert not watch.crossings, watch.crossings[:5]
