@@ -93,3 +93,34 @@ def test_each_category_slides_on_the_table_with_its_own_friction() -> None:
         slid = float(d.qpos[adr]) - 0.0
         expected = v0 ** 2 / (2 * CATEGORY_SPECS[category].friction * 9.81)
         assert slid == pytest.approx(expected, rel=0.15), (category, slid, expected)
+
+
+def test_a_collision_in_a_chunks_last_substep_is_seen_in_that_chunk() -> None:
+    # Deterministic version of the case above: drive the fingertip down until the next substep
+    # takes it below TABLE_CONTACT_Z, integrate exactly that substep as a chunk, and check the
+    # chunk's collision test. mj_step leaves site_xpos as computed before its last substep's
+    # integration, so a check that reads it without recomputing kinematics misses this crossing.
+    import mujoco
+
+    env = slidebench.make_env("PushEnv", seed=0)
+    env.reset()
+    task = env.task
+    m, d = env.physics.model.ptr, env.physics.data.ptr
+    tip, mocap = task._ids["tip"], task._ids["mocap"]
+    d.mocap_pos[mocap] = (*d.site_xpos[tip][:2], -0.05)     # pull the hand into the table
+    probe = mujoco.MjData(m)
+    for _ in range(2000):
+        mujoco.mj_copyData(probe, m, d)
+        mujoco.mj_step(m, probe, 1)
+        mujoco.mj_kinematics(m, probe)
+        if probe.site_xpos[tip, 2] < TABLE_CONTACT_Z:
+            break
+        mujoco.mj_step(m, d, 1)
+    else:
+        pytest.fail("the fingertip never reached the table")
+    mujoco.mj_kinematics(m, d)
+    assert d.site_xpos[tip, 2] >= TABLE_CONTACT_Z          # above before the substep
+    task._collided = False
+    mujoco.mj_step(m, d, 1)                                 # a chunk whose last substep crosses
+    task.after_chunk(m, d)
+    assert task._collided

@@ -47,6 +47,8 @@ class TidyTask(TabletopTask):
         self._rack_bodies: list[dict[str, mjcf.Element]] = []
         super().__init__(space, params, seed, motion)
         self._rewarded = np.zeros(N_SLOTS, dtype=bool)
+        self._support = np.full(N_SLOTS, -1)
+        self._pads = np.zeros(0, dtype=int)
 
     def _build_family(self, arena: TableArena) -> None:
         for k in range(2):
@@ -116,26 +118,31 @@ class TidyTask(TabletopTask):
     def resting(self, physics: mjcf.Physics) -> np.ndarray:
         """Per slot: (touches its destination's supporting surface, touches a finger pad), from
         this step's contacts. The support is the rack's shelf for a top destination and the
-        table for one beneath."""
-        d = physics.data.ptr
-        ids = self._ids
-        slot = {g: i for i, g in enumerate(ids["slot_geoms"])}
+        table for one beneath. Vectorised over the contact list (a Python loop over contacts
+        was 5% of a control step)."""
+        out = np.zeros((N_SLOTS, 2), dtype=bool)
+        pairs = physics.data.ptr.contact.geom            # (ncon, 2) geom ids
+        if not len(pairs):
+            return out
+        for i, geom in enumerate(self._ids["slot_geoms"]):
+            mine = pairs == geom
+            touching = mine.any(axis=1)
+            if not touching.any():
+                continue
+            other = np.where(mine[:, 0], pairs[:, 1], pairs[:, 0])[touching]
+            out[i, 0] = self._support[i] >= 0 and bool(np.any(other == self._support[i]))
+            out[i, 1] = bool(np.isin(other, self._pads).any())
+        return out
+
+    def _supports(self) -> np.ndarray:
+        """Per slot: the geom its destination rests on (shelf or table), -1 for none."""
         support = np.full(N_SLOTS, -1)
         for i in range(N_SLOTS):
             where = self.params.get(f"{self.params[f'object{i}_category']}_destination", "table")
             if where != "table":
-                support[i] = ids["plates"][int(where[4])] if where.endswith("top") else ids["table"]
-        out = np.zeros((N_SLOTS, 2), dtype=bool)
-        for c in d.contact[:d.ncon]:
-            for mine, other in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
-                k = slot.get(int(mine))
-                if k is None:
-                    continue
-                if other == support[k]:
-                    out[k, 0] = True
-                elif other in ids["pads"]:
-                    out[k, 1] = True
-        return out
+                support[i] = (self._ids["plates"][int(where[4])] if where.endswith("top")
+                              else self._ids["table"])
+        return support
 
     def at_destination(self, physics: mjcf.Physics) -> np.ndarray:
         """Per slot: whether the object rests at its category's destination (rack destinations
@@ -167,11 +174,15 @@ class TidyTask(TabletopTask):
 
     def _on_episode_start(self, physics: mjcf.Physics) -> None:
         self._rewarded = np.zeros(N_SLOTS, dtype=bool)
+        self._support = self._supports()
+        self._pads = np.array(sorted(self._ids["pads"]))
 
     def make_oracle(self) -> TidyOracle:
         return TidyOracle(self)
 
     def _reward(self, physics: mjcf.Physics) -> float:
+        if np.all(self._rewarded | (self._support < 0)):
+            return 0.0                  # nothing left to pay (table destinations never pay)
         arrived = self.at_destination(physics) & ~self._rewarded
         self._rewarded |= arrived
         return float(arrived.sum())
