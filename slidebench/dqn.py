@@ -44,21 +44,28 @@ class DQNConfig(NetworkConfig):
     gamma: float = 0.99
     """Discount per high-level step (our choice: tasks last a handful of skill calls, so a long
     horizon costs nothing and keeps the later placements of multi-object tasks visible)."""
-    tau: float = 0.005
-    """Polyak rate of the target network per update (our choice: the same soft update as the SAC
-    critics instead of a hard copy every N updates, so there is no extra period to tune)."""
     epsilon_start: float = 1.0
     """Exploration rate at the first scheduled step (our choice: start fully random, the usual
     DQN schedule)."""
     epsilon_end: float = 0.05
     """Exploration rate after the decay (our choice: keeps trying every skill now and then)."""
-    epsilon_decay_steps: int = 2_000
-    """High-level steps of the linear decay from start to end (our choice: 100 episodes of
-    epsilon-greedy skill selection, short enough for the `mini` scale's 5k-step target stage; the
-    skills keep exploring through SAC's stochastic actions after that)."""
+    epsilon_decay: float = 0.1
+    """Fraction of the target stage's iterations over which epsilon decays linearly from start to
+    end (our choice, SB3's DQN default `exploration_fraction`): 80k steps (4,000 episodes) at the
+    paper's 800k, 500 at `mini`. A fixed step count would mean 0.25% of the paper's stage at one
+    scale and 40% at another."""
     huber_delta: float = 1.0
     """Huber loss threshold (our choice, as in Mnih et al. 2015: beyond it the TD error's
     gradient is clipped, so rare large task rewards do not swamp the update)."""
+    target_period: int = 2_000
+    """Updates between hard copies of the online network into the target network (van Hasselt et
+    al. 2016 and Mnih et al. 2015 copy periodically; the period is our choice, measured). Double
+    DQN removes the max's overestimation only while the target network that evaluates the online
+    argmax differs from the online one: a Polyak-averaged target (rate 0.005) barely does, and with
+    64 skills and noisy per-step rewards the max's bias compounded over the 1 / (1 - gamma) = 100
+    step horizon (README, "What differs from the paper": mean Q 3.3 vs 0.6 with this period on
+    replayed data whose true value is 0). Shorter periods propagate value faster but keep more of
+    the bias (500: 2.5)."""
     compile: bool = False
     """Compile the whole update with torch.compile (fullgraph); falls back to eager on failure."""
 
@@ -95,14 +102,19 @@ class QNetwork(nn.Module):
 class DQNLearner:
     """Double DQN over flat observations (`ObsLayout.flatten`) and `n_actions` discrete actions.
 
+    `stage_steps` is the length of the stage it acts in (calls to `act` with the schedule), which
+    `DQNConfig.epsilon_decay` is a fraction of.
+
     `update` takes a batch dict with obs, action (integer indices, [B] or [B, 1], any dtype),
     reward, next_obs and discount, and returns scalar metrics.
     """
 
-    def __init__(self, layout: ObsLayout, n_actions: int, cfg: DQNConfig, seed: int) -> None:
+    def __init__(self, layout: ObsLayout, n_actions: int, cfg: DQNConfig, seed: int,
+                 stage_steps: int = 0) -> None:
         self.layout = layout
         self.n_actions = n_actions
         self.cfg = cfg
+        self.epsilon_decay_steps = round(cfg.epsilon_decay * stage_steps)
         self.device = torch.device(cfg.device)
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(int(np.random.SeedSequence(seed).generate_state(1)[0]))
@@ -130,7 +142,7 @@ class DQNLearner:
         """The scheduled exploration rate for the next `act(..., epsilon=None)`."""
         cfg = self.cfg
         return linear_epsilon(self.act_steps, cfg.epsilon_start, cfg.epsilon_end,
-                              cfg.epsilon_decay_steps)
+                              self.epsilon_decay_steps)
 
     def q_values(self, obs_flat: np.ndarray) -> np.ndarray:
         """Q values [n_actions] for one flat observation, or [n, n_actions] for n of them."""
@@ -153,7 +165,8 @@ class DQNLearner:
         return int(np.argmax(self.q_values(obs_flat)))
 
     def update(self, batch: Mapping[str, Tensor]) -> dict[str, float]:
-        """One gradient step on the Huber TD loss, then polyak-average the target network.
+        """One gradient step on the Huber TD loss; every `target_period` steps the target network
+        becomes a copy of the online one.
 
         Returns loss and q_mean (mean Q of the batch's actions, before the step).
         """
@@ -167,7 +180,9 @@ class DQNLearner:
             batch["obs"].to(self.device), action, batch["reward"].to(self.device),
             batch["next_obs"].to(self.device), batch["discount"].to(self.device),
         )
-        self._theta, self._target, self._exp_avg, self._exp_avg_sq, metrics = out
+        self._theta, self._exp_avg, self._exp_avg_sq, metrics = out
+        if self._step % self.cfg.target_period == 0:
+            self._target = self._theta.clone()
         loss, q_mean = metrics.tolist()
         return {"loss": loss, "q_mean": q_mean}
 
@@ -175,7 +190,7 @@ class DQNLearner:
         self, theta: Tensor, target: Tensor, exp_avg: Tensor, exp_avg_sq: Tensor, adam: Tensor,
         obs: Tensor, action: Tensor, reward: Tensor, next_obs: Tensor, discount: Tensor,
     ) -> tuple[Tensor, ...]:
-        """The pure update: new (theta, target, exp_avg, exp_avg_sq) and metrics [2]."""
+        """The pure update: new (theta, exp_avg, exp_avg_sq) and metrics [2]."""
         cfg = self.cfg
         theta = theta.detach().requires_grad_(True)
         params = self._net.unflatten(theta)
@@ -189,9 +204,8 @@ class DQNLearner:
             grad = torch.cat([g.reshape(-1) for g in grads])
             theta, exp_avg, exp_avg_sq = adam_step(
                 theta.detach(), grad, exp_avg, exp_avg_sq, adam, cfg.betas, cfg.eps)
-            target = target.lerp(theta, cfg.tau)
             metrics = torch.stack([loss, q_taken.mean()]).detach()
-        return theta, target, exp_avg, exp_avg_sq, metrics
+        return theta, exp_avg, exp_avg_sq, metrics
 
     def _q(self, params: Params, obs: Tensor) -> Tensor:
         return self._net.call("head", params, self._net.call("encoder", params, obs))

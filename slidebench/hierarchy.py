@@ -2,6 +2,9 @@
 
 Paper ("Background"): pi_h(z|s) picks a skill index at every step, trained with Q-learning on the
 target task's reward, while the skill policies pi_l(a|s,z) are finetuned on the same reward.
+Each update logs `dqn/q_mean` beside `dqn/return_bound`, the most the target task can pay
+(`EnvInfo.return_bound`): a high-level Q above it has diverged. tests/test_hierarchy.py runs this
+stage over scripted skills, apart from the quality of learned ones.
 """
 
 from __future__ import annotations
@@ -39,8 +42,9 @@ class SkillHierarchy:
     def __init__(self, info: EnvInfo, skills: SACLearner, n_skills: int, dqn: DQNConfig,
                  stage: StageConfig, seed: int) -> None:
         self.skills, self.n_skills, self.stage = skills, n_skills, stage
+        self.return_bound = info.return_bound
         self.batch_size = dqn.batch_size
-        self.high = DQNLearner(info.layout, n_skills, dqn, seed)
+        self.high = DQNLearner(info.layout, n_skills, dqn, seed, stage_steps=info.target_iters)
         obs_dim = info.layout.flat_dim
         self.high_replay = ReplayBuffer(stage.replay_capacity, obs_dim, 1)   # action = z
         self.skill_replay = ReplayBuffer(stage.replay_capacity, obs_dim, info.act_dim,
@@ -67,6 +71,7 @@ class SkillHierarchy:
         for _ in range(self.stage.updates_per_step):
             metrics.update({f"dqn/{k}": v for k, v in self.high.update(
                 self.high_replay.sample(self.batch_size, self.rng)).items()})
+            metrics["dqn/return_bound"] = self.return_bound
             if self.stage.finetune_skills:
                 metrics.update({f"skill/{k}": v for k, v in self.skills.update(
                     self.skill_replay.sample(self.skills.cfg.batch_size, self.rng)).items()})

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import io
 import shutil
 
@@ -15,7 +16,7 @@ from slidebench.nets import ObsLayout
 
 LAYOUT = ObsLayout(gripper_dim=3, n_slots=1, object_dim=2)
 # Small nets and a faster target keep each learning test at a few seconds.
-FAST = DQNConfig(hidden=32, batch_size=64, lr=1e-3, tau=0.05)
+FAST = DQNConfig(hidden=32, batch_size=64, lr=1e-3, target_period=20)
 
 
 def _obs(state: int) -> np.ndarray:
@@ -72,12 +73,27 @@ def test_double_dqn_target_evaluates_the_online_choice_with_the_target_net() -> 
     torch.testing.assert_close(y, torch.tensor([1.0 + 0.5 * 4.0, 0.5]))
 
 
+def test_target_network_is_a_frozen_copy_between_periods() -> None:
+    """The target that evaluates the online argmax stays fixed for `target_period` updates, then
+    becomes the online network (a Polyak target would trail the online one by a few updates, and
+    Double DQN's evaluation would carry the same noise as its choice)."""
+    learner = DQNLearner(LAYOUT, 6, FAST, seed=3)
+    start = learner.state_dict()["target_network"]
+    for batch in _batches(FAST.target_period, n_actions=6):
+        learner.update(batch)
+        state = learner.state_dict()
+        same = all(torch.equal(state["target_network"][k], start[k]) for k in start)
+        copied = all(torch.equal(state["target_network"][k], state["q_network"][k]) for k in start)
+        assert same if learner._step < FAST.target_period else copied and not same
+
+
 def test_epsilon_schedule_and_exploration() -> None:
     assert linear_epsilon(0, 1.0, 0.05, 10_000) == 1.0
     assert linear_epsilon(5_000, 1.0, 0.05, 10_000) == pytest.approx(0.525)
     assert linear_epsilon(10_000, 1.0, 0.05, 10_000) == linear_epsilon(50_000, 1.0, 0.05, 10_000)
     assert linear_epsilon(50_000, 1.0, 0.05, 10_000) == pytest.approx(0.05)
-    learner = DQNLearner(LAYOUT, n_actions=5, cfg=DQNConfig(epsilon_decay_steps=100), seed=0)
+    learner = DQNLearner(LAYOUT, n_actions=5, cfg=DQNConfig(epsilon_decay=0.1), seed=0,
+                         stage_steps=1000)
     rng = np.random.default_rng(0)
     greedy = int(np.argmax(learner.q_values(_obs(0))))
     assert {learner.act(_obs(0), 0.0, rng) for _ in range(20)} == {greedy}
@@ -142,8 +158,7 @@ def test_state_dict_round_trip_resumes_bit_identically() -> None:
 def test_compiled_update_and_q_values_match_eager() -> None:
     batch = _batches(1, n_actions=6)[0]
     eager = DQNLearner(LAYOUT, 6, FAST, seed=6)
-    compiled = DQNLearner(LAYOUT, 6, DQNConfig(hidden=32, batch_size=64, lr=1e-3, tau=0.05,
-                                               compile=True), seed=6)
+    compiled = DQNLearner(LAYOUT, 6, dataclasses.replace(FAST, compile=True), seed=6)
     metrics_c = compiled.update(batch)
     if not compiled.compiled:
         pytest.skip("torch.compile is unavailable here (the learner fell back to eager)")
@@ -155,3 +170,29 @@ def test_compiled_update_and_q_values_match_eager() -> None:
     obs = batch["next_obs"][:1].numpy()
     np.testing.assert_allclose(compiled.q_values(obs), eager.q_values(obs), rtol=0, atol=1e-5)
     assert compiled.compiled
+
+
+def _noise_replay(size: int, k: int, seed: int) -> tuple[ObsLayout, ReplayBuffer]:
+    """A smooth random walk of states, random skills, and rewards that are zero-mean noise: the
+    true value of every policy is 0, so any Q far from it is the max's bias compounding."""
+    layout = ObsLayout(gripper_dim=3, n_slots=3, object_dim=8)
+    rng = np.random.default_rng(seed)
+    walk = np.tanh(np.cumsum(0.1 * rng.standard_normal((size + 1, layout.flat_dim)), axis=0))
+    replay = ReplayBuffer(size, layout.flat_dim, 1)
+    replay.add_batch(walk[:-1], rng.integers(k, size=(size, 1)), 0.3 * rng.standard_normal(size),
+                     walk[1:], np.zeros(size, bool))
+    return layout, replay
+
+
+@pytest.mark.parametrize(("period", "bounded"), [(DQNConfig().target_period, True), (50, False)])
+def test_q_of_pure_noise_rewards_stays_near_zero(period: int, bounded: bool) -> None:
+    """64 skills, every transition replayed ~40 times (SLIDE's high-level replay ratio is ~128):
+    with the default periodic target, mean Q stays within 0.5 of the true 0 once the target has
+    been copied; with a target that trails the online network by a few dozen updates (as a Polyak
+    average does), the same data diverge (a period of 200 still climbs past 2.5 in 3k updates)."""
+    layout, replay = _noise_replay(10_000, 64, seed=0)
+    learner = DQNLearner(layout, 64, dataclasses.replace(DQNConfig(), target_period=period), 0)
+    rng = np.random.default_rng(1)
+    q = [learner.update(replay.sample(128, rng))["q_mean"] for _ in range(3_000)]
+    late = np.abs(np.asarray(q[2_500:]))
+    assert (late.max() < 0.5) if bounded else (late.max() > 10.0)

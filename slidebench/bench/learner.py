@@ -229,7 +229,9 @@ def _sb3(algo: str, n_actions: int, seed: int) -> _Contender:
         policy_kwargs=dict(features_extractor_class=Encoder, net_arch=[HIDDEN, HIDDEN]))
     model: DQN | SAC
     if discrete:
-        model = DQN("MlpPolicy", SpacesOnly(), target_update_interval=1, **common)
+        # ours copies its target every 2000 updates (DQNConfig.target_period): the same here
+        model = DQN("MlpPolicy", SpacesOnly(), **{**common, "tau": 1.0},
+                    target_update_interval=DQNConfig().target_period)
     else:
         common["policy_kwargs"]["share_features_extractor"] = False
         model = SAC("MlpPolicy", SpacesOnly(), ent_coef="auto_0.1", **common)

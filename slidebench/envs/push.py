@@ -94,6 +94,22 @@ class PushTask(TabletopTask):
     def make_oracle(self) -> PushOracle:
         return PushOracle(self)
 
+    def return_bound(self) -> float:
+        """The largest return, discounted or not, any policy can collect in this task instance:
+        the reward telescopes to REWARD_SCALE x (initial - final distances), so it is at most
+        REWARD_SCALE x each present object's largest distance from its goal over the workspace
+        (discounting only shrinks a sum of potential differences whose potential is <= 0)."""
+        low, high = np.asarray(self.workspace.low[:2]), np.asarray(self.workspace.high[:2])
+        corners = np.array([[x, y] for x in (low[0], high[0]) for y in (low[1], high[1])])
+        goals = self.goals()
+        total = 0.0
+        for i in range(N_SLOTS):
+            category = self.params[f"object{i}_category"]
+            if category != "none":
+                centre, radius = goals[category]
+                total += max(0.0, float(np.linalg.norm(corners - centre, axis=1).max()) - radius)
+        return REWARD_SCALE * total
+
 
 class PushOracle:
     """Push each object that is outside its goal: line up behind it, slide it in, lift away."""

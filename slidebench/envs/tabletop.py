@@ -206,6 +206,11 @@ class TabletopTask(composer.Task, abc.ABC):
     def make_oracle(self) -> Callable[[dm_env.TimeStep], np.ndarray]:
         """The family's scripted oracle policy for this task instance."""
 
+    @abc.abstractmethod
+    def return_bound(self) -> float:
+        """An upper bound on the return (discounted or not) any policy can collect in this task
+        instance: what a value estimate of it may not exceed."""
+
     @property
     def rng(self) -> np.random.Generator:
         """The task's random stream (parameters and placements); checkpointed by the loop."""

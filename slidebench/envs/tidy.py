@@ -180,6 +180,13 @@ class TidyTask(TabletopTask):
     def make_oracle(self) -> TidyOracle:
         return TidyOracle(self)
 
+    def return_bound(self) -> float:
+        """The largest return any policy can collect in this task instance: 1 per present object
+        whose category belongs on or under a rack, each paid once."""
+        return float(sum(self.params[f"object{i}_category"] != "none"
+                         and self.params[f"{self.params[f'object{i}_category']}_destination"]
+                         != "table" for i in range(N_SLOTS)))
+
     def _reward(self, physics: mjcf.Physics) -> float:
         if np.all(self._rewarded | (self._support < 0)):
             return 0.0                  # nothing left to pay (table destinations never pay)

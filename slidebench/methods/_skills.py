@@ -132,16 +132,21 @@ class SACTrainer:
     Every transition is stored (with its skill index when the learner has skills); from the
     `warmup`-th step on, each step takes `updates_per_step` updates, each on a fresh batch drawn
     with `rng` (shared with the owner, so the owner's RNG stream stays one stream). With a
-    `reward`, each batch's rewards are replaced by the intrinsic ones before the update.
+    `reward`, each batch's rewards are replaced by the intrinsic ones before the update; a table
+    collision stays a terminal state for them too (measured, README "What differs from the paper":
+    DIAYN's and DADS's mean intrinsic rewards are positive from the start, so ending an episode
+    costs them reward and their skills learn to avoid the table; stored as a truncation instead,
+    they collided 5-30x more often). `capacity` (default: the stage's) bounds the replay.
     """
 
     def __init__(self, learner: SACLearner, stage: StageConfig, rng: np.random.Generator,
-                 reward: IntrinsicReward | None = None, prefix: str = "skill/") -> None:
+                 reward: IntrinsicReward | None = None, prefix: str = "skill/",
+                 capacity: int | None = None) -> None:
         self.learner, self.stage, self.rng = learner, stage, rng
         self.reward, self.prefix = reward, prefix
         layout = learner.layout
-        self.replay = ReplayBuffer(stage.replay_capacity, layout.flat_dim, learner.act_dim,
-                                   {"skill": 1} if learner.n_skills else None)
+        self.replay = ReplayBuffer(capacity or stage.replay_capacity, layout.flat_dim,
+                                   learner.act_dim, {"skill": 1} if learner.n_skills else None)
         self.steps = 0
 
     def observe(self, t: Transition, skill: int | None) -> dict[str, float]:

@@ -8,6 +8,7 @@ Learning happens inside `observe` / `end_episode`; metrics come back as values.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Literal, Protocol, runtime_checkable
@@ -32,6 +33,13 @@ class EnvInfo:
     action_high: np.ndarray
     space: TaskSpace
     horizon: int
+    pretrain_iters: int = 0
+    """Iterations of this run's pre-training stage (0: none), for schedules set as a fraction."""
+    target_iters: int = 0
+    """Iterations of this run's target stage, for schedules set as a fraction of it (epsilon)."""
+    return_bound: float = math.inf
+    """The largest return any policy can collect in the target task (`TabletopTask.return_bound`):
+    a value estimate above it has diverged."""
 
     @property
     def action_bounds(self) -> tuple[np.ndarray, np.ndarray]:

@@ -6,8 +6,10 @@ the episode, the task discriminator q(z|tau) first scores it (log q(z|tau), befo
 it), then takes a cross-entropy step on a minibatch of recent episodes; the generator takes a step
 on J = E[log q(z|tau)] + alpha H(w|z) + E[sum_t gamma^t r_t] (score function for the first and
 last terms, analytic entropy) from a minibatch of a short window of the most recent episodes,
-each scored when it arrived; alpha takes a step towards H(w|z) = H_bar. The target stage is the
-shared hierarchy (DQN over skills, skills finetuned).
+each scored when it arrived; alpha takes a step towards H(w|z) = H_bar. q and g update from the
+first episode on, at every scale (Algorithm 1 alternates the three updates from the start; only
+SAC waits for `stage.warmup` steps, set per scale profile). The target stage is the shared
+hierarchy (DQN over skills, skills finetuned).
 
 Why held-out scores: an episode q has trained on scores well above what q would give a new episode
 of the same skill (q memorises), so scoring replayed episodes rewards g for nothing. The verdicts
@@ -56,6 +58,13 @@ class SlideConfig:
     skill updates old; the importance weight corrects g's change since, nothing corrects the skill
     policy's) while the leave-one-out per-skill baseline still sees ~4 episodes per skill at
     K = 64. A window longer than `episode_buffer` is the whole buffer."""
+    pretrain_replay: int = 100_000
+    """Transitions the skills' SAC replay keeps in pre-training (at most `stage.replay_capacity`);
+    our choice, measured (README, "What differs from the paper"): the goals are not observed, so
+    Q(s, a, z) averages the rewards of every task g(w|z) drew while its transitions are in replay;
+    100k transitions (5,000 episodes, a fifth of the paper's pre-training) keep that average to
+    the generator's recent tasks, where the whole 500k would tie each skill to tasks g has moved
+    away from."""
 
 
 @register("slide")
@@ -71,7 +80,7 @@ class Slide(SkillActing):
             "discriminator": DiscriminatorConfig, "stage": StageConfig}, device)
         self.stage: StageConfig = sections["stage"]
         k = check_n_skills(self.cfg.n_skills)
-        for key in ("episode_buffer", "generator_window"):
+        for key in ("episode_buffer", "generator_window", "pretrain_replay"):
             if getattr(self.cfg, key) < 1:
                 raise ValueError(f"method.{key}: got {getattr(self.cfg, key)}, expected a "
                                  "positive integer (episodes kept for q and g)")
@@ -86,7 +95,9 @@ class Slide(SkillActing):
                                          info.act_dim, info.horizon)
         self.hierarchy = SkillHierarchy(info, self.skills, k, sections["dqn"], self.stage, seeds[3])
         self.rng = np.random.default_rng(seeds[4])
-        self.pretrainer = SACTrainer(self.skills, self.stage, self.rng)   # SAC on the task reward
+        self.pretrainer = SACTrainer(self.skills, self.stage, self.rng,    # SAC on the task reward
+                                     capacity=min(self.cfg.pretrain_replay,
+                                                  self.stage.replay_capacity))
         self.batch = sections["generator_learner"].batch_size
         self.z = 0
         self._phase: Phase = "pretrain"

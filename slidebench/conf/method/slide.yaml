@@ -15,3 +15,4 @@ generator: learned       # learned | uniform (uniform = the paper's Uniform base
 gamma: 0.99              # discount of the feasibility term (our choice: SAC's)
 episode_buffer: 1024     # recent episodes for q's minibatches (our choice)
 generator_window: 256    # most recent episodes for g's minibatches: near-on-policy (our choice)
+pretrain_replay: 100000  # skills' SAC replay in pre-training: the generator's recent tasks (our choice, measured)

@@ -15,3 +15,4 @@ n_skills: 64             # K (paper, "Implementation Details")
 gamma: 0.99              # as slide.yaml (only SLIDE's generator objective uses it)
 episode_buffer: 1024     # as slide.yaml: recent episodes for q's minibatches
 generator_window: 256    # as slide.yaml (unused: the generator is uniform)
+pretrain_replay: 100000  # as slide.yaml, so that Uniform differs from SLIDE only in g

@@ -1,0 +1,51 @@
+"""The shared target stage on its own: pi_h over scripted skills learns what the oracle does, and its
+value estimates stay within what the task can pay.
+
+Skill methods differ only in their skills; these tests take the skills' quality out of the picture
+(tests/scripted_skills.py: skill i is the oracle restricted to object slot i), so a target stage
+that cannot compose good skills (a diverging high-level Q, an exploration schedule that never ends)
+fails here whatever the pre-training does.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from scripted_skills import run_hierarchy
+
+from slidebench.dqn import DQNConfig
+from slidebench.envs.registry import make_env
+from slidebench.hierarchy import StageConfig
+
+ORACLE = Path(__file__).resolve().parents[1] / "results" / "oracle.csv"
+
+
+@pytest.fixture(scope="module")
+def push_a() -> tuple[list[tuple[int, float]], list[dict[str, float]]]:
+    """10k target-stage steps on PushEnv-A over the three scripted pushes (greedy evaluation of
+    30 episodes before and after)."""
+    return run_hierarchy("PushEnv-A", DQNConfig(), StageConfig(replay_capacity=20_000, warmup=500,
+                                                               finetune_skills=False),
+                         steps=10_000, eval_every=10_000, eval_episodes=30)
+
+
+def test_hierarchy_over_scripted_skills_reaches_most_of_the_oracle(push_a) -> None:
+    curve, _ = push_a
+    oracle = pd.read_csv(ORACLE).set_index("task").loc["PushEnv-A", "oracle_return"]
+    (_, before), (_, after) = curve
+    assert after >= 0.7 * oracle
+    assert after - before >= 0.25 * oracle            # learned, not a lucky initial choice
+
+
+def test_high_level_q_stays_within_what_the_task_can_pay(push_a) -> None:
+    _, metrics = push_a
+    env = make_env("PushEnv-A", seed=0)
+    env.reset()
+    bound = env.task.return_bound()
+    q = np.array([m["dqn/q_mean"] for m in metrics if "dqn/q_mean" in m])
+    assert len(q) > 400
+    assert np.all(np.abs(q) <= bound)
+    assert all(m["dqn/return_bound"] == pytest.approx(bound) for m in metrics if m)
