@@ -23,7 +23,10 @@ import dataclasses
 import importlib.metadata
 import json
 import os
+import re
+import shutil
 import subprocess
+import sys
 import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -32,6 +35,7 @@ from typing import Any, BinaryIO
 import hydra
 import numpy as np
 import torch
+from hydra import compose, initialize_config_module
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
@@ -47,6 +51,7 @@ from slidebench.record import check_record_config, recorder_from_config
 from slidebench.sac import compile_fallbacks
 
 EVAL_COLUMNS = ("iteration", "average_return", "std_return", "episodes")
+CONF = Path(__file__).resolve().parent / "conf"
 TOP_LEVEL = {"method", "budget", "task", "seed", "device", "compile", "threads", "run_dir", "results_dir",
              "pretrained", "pretrain_only", "progress", "record", "record_pretrain_every",
              "record_eval_episodes"}
@@ -109,9 +114,25 @@ def validate(cfg: Mapping[str, Any]) -> tuple[Budget, Path]:
     if pretrain_only and not (pretrains and budget.pretrain_iters > 0 and cfg["pretrained"] is None):
         raise ValueError(f"pretrain_only: method {cfg['method']['name']!r} has no pre-training stage "
                          "here (it needs pretrains, budget.pretrain_iters > 0 and no pretrained)")
+    for key in ("results_dir", "run_dir"):
+        blocked = _file_on_path(cfg[key])
+        if blocked is not None:
+            raise ValueError(f"{key}: got {cfg[key]!r}, expected a directory path, but {blocked} "
+                             "is a file")
     run_dir = Path(cfg["run_dir"] or Path(cfg["results_dir"]) / "runs" / cfg["method"]["name"]
                    / cfg["task"] / f"seed{cfg['seed']}")
     return budget, run_dir
+
+
+def _file_on_path(value: Any) -> Path | None:
+    """The first existing non-directory on the way to directory `value` (None when clear)."""
+    if value is None:
+        return None
+    path = Path(value)
+    for part in [*reversed(path.parents), path]:
+        if part.exists() and not part.is_dir():
+            return part
+    return None
 
 
 def with_compile(method_cfg: Mapping[str, Any], compile: bool | None) -> dict[str, Any]:
@@ -200,8 +221,19 @@ def run(cfg: Mapping[str, Any]) -> Path:
     if conflicts:
         raise ValueError(f"run_dir: {results.conflict_message(path, conflicts)} use another "
                          "run_dir=PATH")
-    recorder = recorder_from_config(path, cfg, family_of(cfg["task"]), budget.pretrain_iters)
-    rundir = RunDir(path)
+    created = not path.exists()
+    try:
+        recorder = recorder_from_config(path, cfg, family_of(cfg["task"]), budget.pretrain_iters)
+        rundir = RunDir(path)
+        return _run(cfg, budget, path, recorder, rundir)
+    except ValueError:
+        if created and path.is_dir() and not any(path.rglob("*")):
+            shutil.rmtree(path)            # a config refused before compute leaves nothing
+        raise
+
+
+def _run(cfg: Mapping[str, Any], budget: Budget, path: Path, recorder: Any,
+         rundir: RunDir) -> Path:
     if results.is_complete(path, needs_skills=bool(cfg.get("pretrain_only", False))):
         print(f"{path}: already complete")
         return path
@@ -211,8 +243,6 @@ def run(cfg: Mapping[str, Any]) -> Path:
     pretrain_only = cfg.get("pretrain_only", False)
     if pretrain_only:   # the loop ends right after the stage boundary (one eval, dropped)
         budget = dataclasses.replace(budget, target_iters=0)
-    bar = tqdm(total=budget.pretrain_iters + budget.target_iters, disable=not cfg["progress"],
-               desc=f"{cfg['method']['name']} {cfg['task']} seed{cfg['seed']}", unit="it")
     last_eval: dict[str, float] = {}
     code = code_version()
     codes = [code]     # every code version that worked on this run, oldest first
@@ -245,6 +275,10 @@ def run(cfg: Mapping[str, Any]) -> Path:
 
     loop = Loop(method_factory(cfg), cfg["task"], cfg["seed"], budget, on_eval, on_metrics,
                 on_checkpoint, observers=[recorder] if recorder is not None else [])
+    # a method without pre-training never runs that stage: its bar covers the target stage only
+    total = budget.target_iters + (budget.pretrain_iters if loop.method.pretrains else 0)
+    bar = tqdm(total=total, disable=not cfg["progress"],
+               desc=f"{cfg['method']['name']} {cfg['task']} seed{cfg['seed']}", unit="it")
     # written once the method has been built from it: a config it rejects is not stored
     atomic_write(path / "config.yaml", OmegaConf.to_yaml(OmegaConf.create(dict(cfg))).encode())
     if rundir.checkpoint.is_file():
@@ -255,7 +289,8 @@ def run(cfg: Mapping[str, Any]) -> Path:
         torch.set_rng_state(state["torch_rng"])
         rundir.truncate(rundir.eval_csv, state["rows"]["eval"])
         rundir.truncate(rundir.metrics, state["rows"]["metrics"])
-        done = loop.state.iteration + (budget.pretrain_iters if loop.state.phase == "target" else 0)
+        done = loop.state.iteration + (budget.pretrain_iters if loop.state.phase == "target"
+                                       and loop.method.pretrains else 0)
         bar.update(done)
     else:   # a fresh start: drop whatever a crash before the first checkpoint left
         atomic_write(rundir.eval_csv, (",".join(EVAL_COLUMNS) + "\n").encode())
@@ -279,10 +314,65 @@ def run(cfg: Mapping[str, Any]) -> Path:
 @hydra.main(config_path="conf", config_name="run", version_base=None)
 def main(cfg: DictConfig) -> None:
     try:
-        run(OmegaConf.to_container(cfg, resolve=True))  # type: ignore[arg-type]
+        path = run(OmegaConf.to_container(cfg, resolve=True))  # type: ignore[arg-type]
     except ValueError as err:
-        raise SystemExit(f"error: {err}") from None
+        print(f"error: {err}", file=sys.stderr)
+        raise SystemExit(2) from None
+    print(summary(path))
+
+
+def override_error(overrides: list[str]) -> str | None:
+    """One line for command-line overrides hydra would refuse with a page of its own (a method
+    or scale that does not exist, a key the config does not have), or None when it composes."""
+    groups = {group: sorted(f.stem for f in (CONF / group).glob("*.yaml"))
+              for group in ("method", "scale")}
+    for override in overrides:
+        key, _, value = override.partition("=")
+        if key in groups and value not in groups[key]:
+            return f"{key}: got {value!r}, expected one of {', '.join(groups[key])}"
+    with initialize_config_module("slidebench.conf", version_base=None):
+        try:
+            compose("run", overrides=overrides)
+        except Exception as err:           # hydra's composition and override-grammar errors
+            text = f"{err}\n{err.__cause__ or ''}"
+            missing = re.search(r"full_key: (\S+)", text) if "is not in struct" in text else None
+            if missing is None:
+                return str(err).strip().splitlines()[0]
+            key = missing.group(1)
+            parent = key.rpartition(".")[0]
+            base = compose("run", overrides=[o for o in overrides
+                                             if o.partition("=")[0] in groups])
+            section = OmegaConf.select(base, parent) if parent else base
+            allowed = sorted(map(str, section.keys())) if isinstance(section, DictConfig) else []
+            return f"{key}: not a config key; {parent or 'the top level'} has {', '.join(allowed)}"
+    return None
+
+
+def cli() -> None:
+    """`python -m slidebench.run KEY=VALUE ...`: bad overrides are one line and exit 2."""
+    problem = override_error([a for a in sys.argv[1:] if not a.startswith("-")])
+    if problem is not None:
+        print(f"error: {problem}", file=sys.stderr)
+        raise SystemExit(2)
+    main()
+
+
+def summary(path: Path) -> str:
+    """What a finished run left and what to do with it next: the run directory, the last
+    evaluation's return, and the replay and Fig. 5 commands where it recorded what they need."""
+    status = json.loads((path / "status.json").read_text())
+    final = status.get("final_return")
+    lines = [f"run directory: {path}",
+             "final evaluation return: " + ("none (pre-training only)" if final is None
+                                            else f"{final:.3f}")]
+    recordings = path / "recordings"
+    evals = sorted(recordings.glob("eval-*.mcap"))
+    if evals:
+        lines.append(f"replay: python -m slidebench.replay {evals[-1]} --episode 0 --out clip.gif")
+    if any(recordings.glob("pretrain-*.mcap")):
+        lines.append(f"fig. 5: python -m slidebench.figures fig5 {path} --out {path}")
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":
-    main()
+    cli()

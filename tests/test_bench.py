@@ -1,4 +1,9 @@
-"""The iteration benchmark runs the real loop and its per-part breakdown adds up."""
+"""The iteration benchmark runs the real loop and its per-part breakdown adds up.
+
+Behaviour only: how one timing compares with another (the SAC update against acting, the floor
+against the iteration) depends on the machine's load and is what the benchmark reports, not what
+a test may assert.
+"""
 
 from __future__ import annotations
 
@@ -16,9 +21,8 @@ def test_iteration_benchmark_splits_an_iteration_into_its_parts() -> None:
     parts = [out[f"{name}_ms"] for name in ("act", "observe", "end_episode", "rest")]
     assert all(ms > 0 for ms in parts), parts
     assert sum(parts) == pytest.approx(out["ms_per_iteration"])
-    # The SAC update happens inside observe, so past the warm-up it costs more than acting.
-    assert out["observe_ms"] > out["act_ms"]
-    assert 0 < out["env_share"] < 1
-    # the floor (env step and SAC update, each alone) is below the whole iteration
-    assert 0 < out["sac_update_ms"] < out["floor_ms"] < out["ms_per_iteration"]
+    assert out["env_share"] == pytest.approx(out["iterations_per_s"] / out["env_steps_per_s"])
+    # the floor is the env step and the SAC update, each timed alone
+    assert out["sac_update_ms"] > 0
+    assert out["floor_ms"] == pytest.approx(out["env_ms_per_step"] + out["sac_update_ms"])
     assert out["over_floor"] == pytest.approx(out["ms_per_iteration"] / out["floor_ms"])

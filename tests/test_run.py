@@ -176,9 +176,25 @@ def test_cli_writes_nothing_outside_the_run_dir(tmp_path: Path) -> None:
     assert result.returncode == 0, result.stderr[-2000:]
     assert list(work.iterdir()) == []
     assert (tmp_path / "run" / "status.json").is_file()
+    # it ends by naming the run directory, the final return and what to run next
+    final = pd.read_csv(tmp_path / "run" / "eval.csv")["average_return"].iloc[-1]
+    lines = result.stdout.strip().splitlines()[-4:]
+    assert lines[0] == f"run directory: {tmp_path / 'run'}"
+    assert lines[1] == f"final evaluation return: {final:.3f}"
+    assert lines[2].startswith("replay: python -m slidebench.replay ") and "eval-" in lines[2]
+    assert lines[3].startswith("fig. 5: python -m slidebench.figures fig5 ")
     bad = subprocess.run([sys.executable, "-m", "slidebench.run", "task=Nope",
                           f"run_dir={tmp_path / 'bad'}"], cwd=work, capture_output=True, text=True)
     assert bad.returncode != 0 and "task" in bad.stderr
+
+
+def test_progress_bar_of_a_method_without_pretraining_reaches_its_end(
+        tmp_path: Path, run_config, capsys: pytest.CaptureFixture[str]) -> None:
+    flat = [o for o in TINY if o.startswith(("budget.", "method.stage.", "method.sac."))]
+    run(run_config("method=sac", f"run_dir={tmp_path}", "progress=true", *flat))
+    bar = capsys.readouterr().err.replace("\r", "\n").splitlines()
+    last = [line for line in bar if "it/s" in line or "it]" in line][-1]
+    assert "100%" in last and "60/60" in last
 
 
 def test_example_adapter_registers_and_runs() -> None:
@@ -193,3 +209,28 @@ def test_example_adapter_registers_and_runs() -> None:
     loop.run()
     assert [it for it, _ in evals] == [0, 20, 40]
     assert all(len(r) == 2 and np.isfinite(r).all() for _, r in evals)
+
+
+@pytest.mark.parametrize(("words", "names"), [
+    (["run_dir={file}"], "run_dir: got"),
+    (["results_dir={file}/sub"], "results_dir: got"),
+    (["method=slid"], "method: got 'slid', expected one of dads, diayn, hrl, sac, slide, uniform"),
+    (["scale=big"], "scale: got 'big', expected one of mini, paper, smoke"),
+    (["foo=1"], "foo: not a config key; the top level has budget,"),
+    (["method.sac.lrr=1"], "method.sac.lrr: not a config key; method.sac has batch_size,"),
+    (["method.n_skills=0", "run_dir={tmp}/fresh"], "method.n_skills: got 0"),
+])
+def test_cli_bad_input_is_one_line_and_exit_2(tmp_path: Path, words: list[str],
+                                              names: str) -> None:
+    """Each bad input: exit 2, one error line naming the value and the choices, before any
+    compute, nothing left behind."""
+    file = tmp_path / "a_file"
+    file.write_text("")
+    words = [w.format(file=file, tmp=tmp_path) for w in words]
+    result = subprocess.run([sys.executable, "-m", "slidebench.run", *words], cwd=tmp_path,
+                            capture_output=True, text=True, timeout=300)
+    errors = [line for line in result.stderr.splitlines() if line.startswith("error:")]
+    assert result.returncode == 2, result.stderr[-2000:]
+    assert len(errors) == 1 and names in errors[0], result.stderr[-2000:]
+    assert "Traceback" not in result.stderr and "it/s" not in result.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
