@@ -350,7 +350,9 @@ def override_error(overrides: list[str]) -> str | None:
 
 def cli() -> None:
     """`python -m slidebench.run KEY=VALUE ...`: bad overrides are one line and exit 2."""
-    problem = override_error([a for a in sys.argv[1:] if not a.startswith("-")])
+    words = sys.argv[1:]
+    # hydra's own flags (--help, --cfg job, ...) take words that are not overrides: leave them be
+    problem = None if any(w.startswith("-") for w in words) else override_error(words)
     if problem is not None:
         print(f"error: {problem}", file=sys.stderr)
         raise SystemExit(2)
