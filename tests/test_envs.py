@@ -31,6 +31,7 @@ from dm_control import mjcf
 from gymnasium.utils.env_checker import check_env
 
 import slidebench
+from slidebench.envs import contacts
 from slidebench.envs import objects as objs
 from slidebench.envs.spec import families, targets, task_space
 from slidebench.envs.tabletop import EPISODE_STEPS, N_SLOTS, TABLE_CONTACT_Z
@@ -425,13 +426,18 @@ def fresh_compile(twin: Any, env: Any) -> mujoco.MjModel:
         if name.startswith("rack"):
             root.find("body", name).pos = m.body_pos[body]
             root.find("geom", name).size = m.geom_size[m.body_geomadr[body]]
+    for pair in root.contact.pair:              # explicit pairs mix their geoms' frictions
+        _, friction = contacts.mix(*contacts.geom_attributes(pair.geom1),
+                                   *contacts.geom_attributes(pair.geom2))
+        pair.friction = friction
     return mjcf.Physics.from_mjcf_model(root).model.ptr
 
 
 def compare_models(m: mujoco.MjModel, f: mujoco.MjModel, params: dict[str, Any]) -> None:
     close = {"rtol": 1e-6, "atol": 1e-9}
     for field in ("geom_type", "geom_size", "geom_aabb", "geom_rbound", "geom_friction",
-                  "geom_contype", "geom_conaffinity", "geom_rgba", "dof_invweight0", "dof_M0"):
+                  "geom_contype", "geom_conaffinity", "geom_rgba", "dof_invweight0", "dof_M0",
+                  "pair_friction", "pair_dim"):
         np.testing.assert_allclose(getattr(m, field), getattr(f, field), err_msg=field, **close)
     # Bodies that move: mass properties enter the dynamics. (Static racks and mocap markers have
     # a compiled mass too, but it never enters the dynamics and reshape leaves it alone.)

@@ -48,10 +48,14 @@ class Category:
 
 
 # Our choices (paper: "3 categories including cans, boxes, and dishware" with category-specific
-# shapes and physical properties): a light upright cylinder, a cube, a flat heavy disc. A can's
+# shapes and physical properties): an upright cylinder, a cube, a flat disc. A can's
 # friction stays below radius / half-height so that a pushed can slides instead of tipping over.
+# Densities: a full 355 ml drink can is ~0.37 kg in 6.6 x 12.2 cm, ~900 kg/m^3 (500 before issue
+# 14: a can that light was lifted by the pushing fingertip, 41 -> 21 ms of airborne time per
+# PushEnv-A oracle episode at 900); boxes (cardboard packaging with contents) 400 and dishes
+# (stoneware, solid discs here) 900 are our choices.
 CATEGORY_SPECS = {
-    "can": Category("can", mujoco.mjtGeom.mjGEOM_CYLINDER, 1.0, 1.0, 500.0, 0.5),
+    "can": Category("can", mujoco.mjtGeom.mjGEOM_CYLINDER, 1.0, 1.0, 900.0, 0.5),
     "box": Category("box", mujoco.mjtGeom.mjGEOM_BOX, 1.0, 1.0, 400.0, 0.9),
     "dish": Category("dish", mujoco.mjtGeom.mjGEOM_CYLINDER, 1.3, 0.5, 900.0, 0.5),
 }

@@ -12,6 +12,7 @@ import dm_env
 import numpy as np
 from dm_control import mjcf
 
+from slidebench.envs import contacts
 from slidebench.envs import objects as objs
 from slidebench.envs.spec import Params, TaskSpace
 from slidebench.envs.tabletop import (
@@ -32,7 +33,13 @@ GOAL_MARGIN = 0.04   # objects start at least this far outside a present categor
 TRAVEL_Z = 0.14      # oracle: travel height, above the tallest can (0.07 m)
 CLOSE = 0.015        # oracle: a waypoint counts as reached within this distance
 PUSH_Z = 0.012       # oracle: fingertip height while pushing
+STANDOFF = 0.02     # oracle: fingertip centre behind the object's footprint circle when lining up
 PUSH_STEP = 0.08     # oracle: travel per pushing step (our choice: 0.15 m steps knocked boxes over)
+
+
+def push_height(category: str, size: float) -> float:
+    """Oracle fingertip height while pushing an object."""
+    return PUSH_Z
 
 
 def goal_distance(xy: np.ndarray, goal: np.ndarray, goal_size: float) -> float:
@@ -46,6 +53,8 @@ class PushTask(TabletopTask):
     family = "PushEnv"
     actuated_fingers = False
     workspace = Workspace(low=(-0.3, -0.3, -0.01), high=(0.3, 0.3, 0.25))
+    fingertip_solref = contacts.FINGERTIP_SOLREF      # compliant pushing fingertips (issue 14)
+    fingertip_friction_solref = contacts.FINGERTIP_FRICTION_SOLREF
 
     def __init__(self, space: TaskSpace, params: ParamsSource, seed: int | None,
                  motion: Motion = DEFAULT_MOTION) -> None:
@@ -147,9 +156,9 @@ class PushOracle:
         centre, _ = self.task.goals()[category]
         to_goal = centre - pos[:2]
         u = to_goal / max(np.linalg.norm(to_goal), 1e-6)
-        reach = objs.CATEGORY_SPECS[category].footprint_radius(size) + 0.02
+        reach = objs.CATEGORY_SPECS[category].footprint_radius(size) + STANDOFF
         behind = pos[:2] - u * reach
-        push_z = PUSH_Z
+        push_z = push_height(category, size)
         offset = tip[:2] - behind
         lateral = abs(offset[0] * u[1] - offset[1] * u[0])
         along = float(np.dot(tip[:2] - pos[:2], u))

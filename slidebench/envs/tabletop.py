@@ -22,6 +22,7 @@ from dm_control import composer, mjcf
 from dm_control.composer.observation import observable
 from dm_env import specs
 
+from slidebench.envs import contacts
 from slidebench.envs import objects as objs
 from slidebench.envs.robot import NEUTRAL_QPOS, TIP_BELOW_HAND, Sawyer
 from slidebench.envs.spec import Params, TaskSpace
@@ -137,6 +138,10 @@ class TabletopTask(composer.Task, abc.ABC):
     spawn_low: tuple[float, float] = (-0.2, -0.2)
     spawn_high: tuple[float, float] = (0.2, 0.2)
     home = (0.0, 0.0, 0.2)
+    # Object-fingertip contact time constants (normal rows, friction rows): near-hard unless the
+    # family says otherwise (see contacts.FINGERTIP_SOLREF).
+    fingertip_solref: tuple[float, float] = objs.CONTACT_SOLREF
+    fingertip_friction_solref: tuple[float, float] = objs.CONTACT_SOLREF
 
     def __init__(self, space: TaskSpace, params: ParamsSource, seed: int | None,
                  motion: Motion = DEFAULT_MOTION) -> None:
@@ -167,6 +172,12 @@ class TabletopTask(composer.Task, abc.ABC):
             for c in objs.CATEGORIES
         }
         self._build_family(self._arena)
+        contacts.add_object_pairs(self._arena.mjcf_model, [s.geom for s in self._slots],
+                                  [self._arena.table, *self._robot.collision_geoms,
+                                   *self._family_collision_geoms()],
+                                  fingertips=self._robot.collision_geoms,
+                                  fingertip_solref=self.fingertip_solref,
+                                  fingertip_friction_solref=self.fingertip_friction_solref)
         self._ids: dict[str, Any] = {}          # compiled-model indices, set in after_compile
         self._steps = 0
         self._collided = False
@@ -189,6 +200,10 @@ class TabletopTask(composer.Task, abc.ABC):
     # ----- family hooks -------------------------------------------------------------------
     def _build_family(self, arena: TableArena) -> None:
         """Add family-specific static geometry (racks) to the arena."""
+
+    def _family_collision_geoms(self) -> list[mjcf.Element]:
+        """The family's static geoms objects can touch (given explicit contact pairs)."""
+        return []
 
     @abc.abstractmethod
     def _apply_family_params(self, physics: mjcf.Physics, params: Params) -> None:
@@ -315,6 +330,7 @@ class TabletopTask(composer.Task, abc.ABC):
             category = params[f"object{i}_category"]
             objs.reshape(m, geom, None if category == "none" else category,
                          params[f"object{i}_size"])
+        contacts.refresh(m)
         self._apply_family_params(physics, params)
         objs.finalize_edits(m, d)
         if self._home_qpos is None:

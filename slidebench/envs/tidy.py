@@ -61,6 +61,9 @@ class TidyTask(TabletopTask):
                 parts[part] = body
             self._rack_bodies.append(parts)
 
+    def _family_collision_geoms(self) -> list[mjcf.Element]:
+        return [body.find_all("geom")[0] for parts in self._rack_bodies for body in parts.values()]
+
     def rack_geometry(self, params: Params | None = None) -> list[dict[str, float]]:
         """Per rack: centre x/y, half length along x, shelf height (bottom face) above the table."""
         p = self.params if params is None else params

@@ -1,0 +1,99 @@
+"""Explicit contact pairs for the movable objects, with softer damping of their friction.
+
+Why (issue 14, item 2; measured with tests/test_pushing.py): with MuJoCo's soft contacts a
+frictional row's reference acceleration is -b x its sliding velocity, where b = 2 / (dmax x time
+constant) comes from the contact's solref. At the near-hard 10 ms contacts the arm needs
+(objects.CONTACT_SOLREF) b is ~200/s, so a sliding object's friction asks for ~200 m/s^2 of
+deceleration per m/s; the friction cone caps the tangential force at mu x the normal force and the
+solver meets the rest of that demand by inflating the normal force: a settled box sent sliding at
+1 m/s on a flat table jumped 12.6 mm and left every contact for 100 ms (cans and dishes 8.7 mm),
+the same with elliptic or pyramidal cones, any impratio, condim 3 or 6 and noslip. The same
+happens between a finger pad and the object it pushes, which is how pushed objects outran the
+fingertip. MuJoCo gives the frictional rows their own solref only on explicit `<pair>`s
+(`solreffriction`), so every pair an object can touch is listed here with a 50 ms friction time
+constant (our choice: the largest that leaves a 1 m/s slide within 1% of the Coulomb distance
+v^2 / (2 mu g); at 100 ms the slide ran 28% long), while the normal rows keep the near-hard
+contacts that bound penetration (tests/test_contacts.py). With it the same slide lifts < 1 mm.
+
+An explicit pair replaces the dynamic one of the same two geoms, and MuJoCo does not fill a pair's
+parameters from its geoms, so they are mixed here by MuJoCo's own rule (the higher `priority`
+geom decides; equal priorities take the larger condim and the element-wise larger friction). The
+objects' friction changes with their category at reset: `refresh` rewrites the mix in place.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+from dm_control import mjcf
+
+from slidebench.envs import objects as objs
+
+# Our choice (see the module docstring): the friction rows' time constant of every object pair.
+FRICTION_SOLREF = (0.05, 1.0)
+# Our choice for PushEnv, whose fingers are welded closed and only push (PushTask): objects touch
+# the gripper through a compliant 20 ms contact (the normal rows; a rubber fingertip rather than a
+# rigid one). Why: the hand target advances in 30 ms chunks (tabletop.Motion), so the hand's
+# speed rises and falls within each chunk, and through a near-hard 10 ms contact every chunk's
+# surge hit the pushed object like a hammer (up to 32 N for 5 ms on a 60 g box), rocking and
+# lifting it. Oracle airborne time per episode on PushEnv-A / C (40 episodes): 153 / 165 ms at
+# 10 ms, 41 / 33 ms at 20 ms; 15 ms and 25-40 ms were worse (60 / 53 and 27-77 / 30-65 ms, 20
+# episodes) or pressed deeper (8 mm at 25 ms). The hand's force stays bounded by the target lead
+# (tests/test_contacts.py still holds). TidyEnv keeps near-hard fingertips (objects.CONTACT_SOLREF
+# for both rows, TabletopTask's default): there the fingers grip, and a 20 ms fingertip let the
+# grip press objects 14.6 mm into the pads (7.6 mm at 10 ms, TidyEnv-C oracle, 40 episodes) and
+# let grasped objects creep out of the fingers (TidyEnv-B's oracle 0.98 -> 0.88, 50 episodes).
+FINGERTIP_SOLREF = (0.02, 1.0)
+# Our choice for PushEnv: its fingertip pairs' friction rows at 30 ms; at 20 ms pushed boxes still
+# reached 1.3 m/s (PushEnv-B oracle, 40 episodes), at 30 ms 0.80 m/s, at 40 ms 1.5 m/s.
+FINGERTIP_FRICTION_SOLREF = (0.03, 1.0)
+_DEFAULT_FRICTION = (1.0, 0.005, 0.0001)     # MuJoCo's geom default
+
+
+def geom_attributes(geom: mjcf.Element) -> tuple[int, int, np.ndarray]:
+    """A geom's (priority, condim, friction) as the compiler will see them."""
+    friction = np.asarray(geom.friction if geom.friction is not None else _DEFAULT_FRICTION,
+                          dtype=float)
+    return (int(geom.priority or 0), int(geom.condim or 3), friction)
+
+
+def mix(priority1: int, condim1: int, friction1: np.ndarray, priority2: int, condim2: int,
+        friction2: np.ndarray) -> tuple[int, np.ndarray]:
+    """A pair's condim and 5-element friction (slide, slide, spin, roll, roll) from its two geoms,
+    by MuJoCo's rule for dynamic contacts."""
+    if priority1 != priority2:
+        condim, friction = (condim1, friction1) if priority1 > priority2 else (condim2, friction2)
+    else:
+        condim, friction = max(condim1, condim2), np.maximum(friction1, friction2)
+    return condim, np.array([friction[0], friction[0], friction[1], friction[2], friction[2]])
+
+
+def add_object_pairs(root: mjcf.RootElement, objects: list[mjcf.Element],
+                     others: list[mjcf.Element], fingertips: list[mjcf.Element],
+                     fingertip_solref: tuple[float, float],
+                     fingertip_friction_solref: tuple[float, float]) -> None:
+    """One explicit pair per object and each geom it may touch (`others`, and the other objects);
+    pairs with a geom in `fingertips` (the gripper's) take the family's fingertip solrefs.
+
+    The floor is left out: hidden slots are parked below it (objects.PARK_Z) and an explicit pair
+    ignores contype, so a floor pair would push them up through the plane.
+    """
+    soft = {id(g) for g in fingertips}
+    partners = [(a, b) for k, a in enumerate(objects) for b in [*objects[k + 1:], *others]]
+    for a, b in partners:
+        condim, friction = mix(*geom_attributes(a), *geom_attributes(b))
+        root.contact.add("pair", geom1=a, geom2=b, condim=condim, friction=friction,
+                         solref=fingertip_solref if id(b) in soft else objs.CONTACT_SOLREF,
+                         solimp=objs.CONTACT_SOLIMP,
+                         solreffriction=fingertip_friction_solref if id(b) in soft
+                         else FRICTION_SOLREF)
+
+
+def refresh(model: mujoco.MjModel) -> None:
+    """Re-mix every pair's friction from the compiled geoms' frictions, vectorised (after
+    `objects.reshape` changed an object's category; condim never changes with it)."""
+    g1, g2 = model.pair_geom1, model.pair_geom2
+    p1, p2 = model.geom_priority[g1][:, None], model.geom_priority[g2][:, None]
+    f1, f2 = model.geom_friction[g1], model.geom_friction[g2]
+    friction = np.where(p1 > p2, f1, np.where(p2 > p1, f2, np.maximum(f1, f2)))
+    model.pair_friction[:] = friction[:, [0, 0, 1, 2, 2]]

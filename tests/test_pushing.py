@@ -1,0 +1,83 @@
+"""Pushed objects stay on the table (issue 14, item 2).
+
+Before the fix a settled object sent sliding at 1 m/s jumped 8.7-12.6 mm off a flat table (its
+friction's damping inflated the normal force, see slidebench/envs/contacts.py), and the PushEnv
+oracle had its objects airborne for 150-470 ms per episode, reaching 1.0-1.8 m/s. The issue asks:
+lift-off time (touching nothing, clearly above the support) averaging <= 30 ms per oracle
+episode and peak object speed <= 1.0 m/s.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+import slidebench
+from slidebench.envs.objects import CATEGORY_SPECS
+from slidebench.envs.spec import targets
+from slidebench.envs.tabletop import N_SLOTS
+
+CLEARLY_ABOVE = 0.002       # m above the resting height: "clearly above its support"
+MAX_AIRBORNE_MS = 30.0      # issue 14: average lift-off time per oracle episode
+MAX_SPEED = 1.0             # issue 14: peak object speed, m/s
+EPISODES = 40
+PUSH_TARGETS = [name for name, t in targets().items() if t.family == "PushEnv"]
+
+
+@pytest.mark.parametrize("category", ["can", "box", "dish"])
+def test_a_sliding_object_stays_on_the_table(category: str) -> None:
+    # Regression: 8.7 (can, dish) and 12.6 mm (box) of lift from a 1 m/s slide, 100-165 ms
+    # without any contact; measured after the fix: 0.45-0.53 mm.
+    params = {"object0_category": category, "object1_category": "none",
+              "object2_category": "none", "object0_size": 0.03}
+    env = slidebench.make_env("PushEnv", seed=0, params=lambda rng: {
+        **slidebench.task_space("PushEnv").sample(rng), **params})
+    env.reset()
+    task, m, d = env.task, env.physics.model.ptr, env.physics.data.ptr
+    adr, dof = task._ids["slot_qpos"][0], task._ids["slot_dof"][0]
+    d.qpos[adr:adr + 2] = (0.0, 0.0)
+    mujoco.mj_step(m, d, 200)                   # settle at rest first
+    rest = float(d.qpos[adr + 2])
+    d.qvel[:] = 0.0
+    d.qvel[dof] = 1.0
+    lift = 0.0
+    for _ in range(300):
+        mujoco.mj_step(m, d)
+        lift = max(lift, float(d.qpos[adr + 2]) - rest)
+    assert lift < 0.0015, (category, lift)
+
+
+@pytest.mark.parametrize("name", PUSH_TARGETS)
+def test_oracle_pushes_keep_objects_on_the_table_and_slower_than_1_m_s(name: str) -> None:
+    env = slidebench.make_env(name, seed=0)
+    task = env.task
+    policy = slidebench.oracle(env)
+    chunk_s = task.motion.timestep * task.motion.chunk
+    airborne_s, peak = 0.0, 0.0
+    after_chunk = task.after_chunk
+
+    def watch(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        nonlocal airborne_s, peak
+        after_chunk(m, d)
+        ids = task._ids
+        touching = set(d.contact.geom1[:d.ncon]) | set(d.contact.geom2[:d.ncon])
+        for i in range(N_SLOTS):
+            category = task.params[f"object{i}_category"]
+            if category == "none":
+                continue
+            dof, adr = ids["slot_dof"][i], ids["slot_qpos"][i]
+            peak = max(peak, float(np.linalg.norm(d.qvel[dof:dof + 3])))
+            height = d.qpos[adr + 2] - CATEGORY_SPECS[category].half_height(
+                task.params[f"object{i}_size"])
+            if ids["slot_geoms"][i] not in touching and height > CLEARLY_ABOVE:
+                airborne_s += chunk_s
+
+    task.after_chunk = watch
+    for _ in range(EPISODES):
+        ts = env.reset()
+        while not ts.last():
+            ts = env.step(policy(ts))
+    airborne_ms = 1000.0 * airborne_s / EPISODES
+    assert airborne_ms <= MAX_AIRBORNE_MS, (name, airborne_ms)
+    assert peak <= MAX_SPEED, (name, peak)
