@@ -21,9 +21,11 @@ def install(session: nox.Session, extras: str = "dev") -> None:
 
 @nox.session
 def tests(session: nox.Session) -> None:
-    """The full test suite (CI-sized: learning tests run at tiny budgets)."""
+    """The fast tier of the test suite: everything but the tests marked slow. `-- -m slow` runs
+    the slow tier (end-to-end runs, sweeps, learning tests) in the same environment, `-- -m ""`
+    everything; CI runs both tiers."""
     install(session)
-    session.run("pytest", "-q", *session.posargs, env=ENV)
+    session.run("pytest", "-q", "-m", "not slow", *session.posargs, env=ENV)
 
 
 @nox.session

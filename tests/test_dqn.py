@@ -154,6 +154,7 @@ def test_state_dict_round_trip_resumes_bit_identically() -> None:
 
 @pytest.mark.skipif(shutil.which("g++") is None and shutil.which("c++") is None,
                     reason="torch.compile's C++ backend needs a C++ compiler")
+@pytest.mark.slow
 @pytest.mark.filterwarnings("ignore::DeprecationWarning")
 def test_compiled_update_and_q_values_match_eager() -> None:
     batch = _batches(1, n_actions=6)[0]
@@ -184,6 +185,7 @@ def _noise_replay(size: int, k: int, seed: int) -> tuple[ObsLayout, ReplayBuffer
     return layout, replay
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("period", "bounded"), [(DQNConfig().target_period, True), (50, False)])
 def test_q_of_pure_noise_rewards_stays_near_zero(period: int, bounded: bool) -> None:
     """64 skills, every transition replayed ~40 times (SLIDE's high-level replay ratio is ~128):

@@ -309,6 +309,7 @@ def test_entropy_term_alone_raises_entropy_and_alpha_falls() -> None:
     assert history[-1]["alpha"] < history[crossed]["alpha"]
 
 
+@pytest.mark.slow
 def test_generator_specialises_at_the_papers_target_entropy() -> None:
     """At H_bar = 3 (the paper's value) on PushEnv, with a score that rewards one object category
     per skill and a window of every goal coordinate, g puts >= 0.9 of each skill's probability on

@@ -20,6 +20,7 @@ from slidebench.dqn import DQNConfig
 from slidebench.envs.registry import make_env
 from slidebench.hierarchy import StageConfig
 
+pytestmark = pytest.mark.slow      # a 10k-step target stage (~2 min)
 ORACLE = Path(__file__).resolve().parents[1] / "results" / "oracle.csv"
 
 

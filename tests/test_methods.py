@@ -95,6 +95,7 @@ def same_files(a: Path, b: Path, what: str) -> None:
         assert (a / name).read_text() == (b / name).read_text(), f"{what}: {name} differs"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("method", METHODS)
 def test_method_contract(tmp_path: Path, run_config, method: str,
                          monkeypatch: pytest.MonkeyPatch) -> None:
@@ -347,6 +348,7 @@ def _feed(method: Slide, episodes: int, tau_tells_z: bool, seed: int = 0) -> lis
     return history
 
 
+@pytest.mark.slow
 def test_slide_scores_each_episode_before_the_discriminator_trains_on_it(run_config) -> None:
     """The verdict the generator learns from is q's log q(z|tau) from before q's step that
     includes the episode, and held-out accuracy stays near chance when tau says nothing of z

@@ -395,6 +395,7 @@ def _fingerprint(path: Path) -> list[tuple]:
              e.actions.tobytes()) for e in read_episodes(path)]
 
 
+@pytest.mark.slow
 def test_smoke_run_records_by_default_and_the_switch_turns_it_off(tmp_path: Path,
                                                                   run_config) -> None:
     cfg = _stub_config(run_config, "scale=smoke", f"run_dir={tmp_path / 'on'}")
@@ -451,6 +452,7 @@ def _timeline(run_dir: Path) -> tuple[list[int], list[tuple[int, int]], list[tup
     return pre, target, sorted(rounds.items())
 
 
+@pytest.mark.slow
 def test_resumed_run_records_each_episode_once(tmp_path: Path, run_config) -> None:
     whole = run(_stub_config(run_config, *TINY, f"run_dir={tmp_path / 'whole'}"))
     pre, target, rounds = _timeline(whole)

@@ -46,6 +46,7 @@ class _Crash(Exception):
     pass
 
 
+@pytest.mark.slow
 def test_same_seed_same_curve_and_resume_matches(tmp_path: Path, run_config,
                                                  monkeypatch: pytest.MonkeyPatch) -> None:
     first = run(run_config(f"run_dir={tmp_path / 'a'}", *TINY))
@@ -167,6 +168,7 @@ def test_bad_keys_fail_in_composition(run_config, overrides) -> None:
         run_config(*overrides)
 
 
+@pytest.mark.slow
 def test_cli_writes_nothing_outside_the_run_dir(tmp_path: Path) -> None:
     work = tmp_path / "cwd"
     work.mkdir()
@@ -220,6 +222,7 @@ def test_example_adapter_registers_and_runs() -> None:
     (["method.sac.lrr=1"], "method.sac.lrr: not a config key; method.sac has batch_size,"),
     (["method.n_skills=0", "run_dir={tmp}/fresh"], "method.n_skills: got 0"),
 ])
+@pytest.mark.slow
 def test_cli_bad_input_is_one_line_and_exit_2(tmp_path: Path, words: list[str],
                                               names: str) -> None:
     """Each bad input: exit 2, one error line naming the value and the choices, before any

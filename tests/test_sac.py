@@ -95,6 +95,7 @@ def _random_return(skill: int) -> float:
     return _evaluate(lambda _: rng.uniform(-1, 1, 3), skill)[0]
 
 
+@pytest.mark.slow
 def test_sac_learns_a_reach() -> None:
     learner = SACLearner(LAYOUT, act_dim=3, n_skills=0, cfg=FAST, seed=0)
     _train(learner, env_steps=1500)
@@ -104,6 +105,7 @@ def test_sac_learns_a_reach() -> None:
     assert distance < 0.25
 
 
+@pytest.mark.slow
 def test_skill_conditioned_sac_learns_two_reaches() -> None:
     learner = SACLearner(LAYOUT, act_dim=3, n_skills=2, cfg=FAST, seed=0)
     _train(learner, env_steps=2000)
@@ -232,6 +234,7 @@ def test_skill_arguments_are_checked() -> None:
 
 @pytest.mark.skipif(shutil.which("g++") is None and shutil.which("c++") is None,
                     reason="torch.compile's C++ backend needs a C++ compiler")
+@pytest.mark.slow
 @pytest.mark.filterwarnings("ignore::DeprecationWarning")
 def test_compiled_update_and_acting_match_eager() -> None:
     """One compiled update (~30 s to compile cold, ~5 s from .cache/inductor) equals eager, and

@@ -281,6 +281,7 @@ def test_dry_run_prints_the_table_and_runs_nothing(tmp_path: Path, capsys: pytes
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_debug_sweep_layout_reuse_load_and_skip(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     path = write_sweep(tmp_path, seeds=[0, 1])
     out = tmp_path / "out"
@@ -405,6 +406,7 @@ LONGER = ["budget.pretrain_iters=40", "budget.target_iters=100", "budget.eval_ev
           "budget.eval_episodes=1", "budget.checkpoint_every=20"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("launcher", ["debug", "local"])
 def test_kill_9_then_rerun_matches_an_uninterrupted_sweep(tmp_path: Path, launcher: str) -> None:
     """debug: the killed runs resume from their checkpoints. local: the killed sweep's jobs live
@@ -445,6 +447,7 @@ def test_a_run_held_by_another_process_is_waited_for(tmp_path: Path,
     assert holder.wait() == 0 and results.status(run_dir) == "complete"
 
 
+@pytest.mark.slow
 def test_slide_ablation_sweep_from_the_command_line(tmp_path: Path) -> None:
     tiny = ["budget.pretrain_iters=40", "budget.target_iters=20", "budget.eval_every=20",
             "budget.eval_episodes=1", "budget.checkpoint_every=20", "method.stage.warmup=10",
