@@ -185,18 +185,19 @@ class RunDir:
         atomic_write(self.status, json.dumps({"state": state, **info}, indent=1).encode())
 
 
-def code_version() -> str:
+def code_version(root: Path | None = None) -> str:
     """The code a run ran, for status.json: the checkout's git commit, with "-dirty" when its
-    code (slidebench/, tasks/) has uncommitted changes, or the package version outside a
-    checkout. A result committed under results/ can then be traced to the code that made it."""
-    root = Path(__file__).resolve().parents[1]
+    code (slidebench/, tasks/) has uncommitted changes or untracked files (a new method module
+    counts), or the package version outside a checkout. A result committed under results/ can
+    then be traced to the code that made it."""
+    root = root or Path(__file__).resolve().parents[1]
     git = ["git", "-C", str(root)]
     try:
         commit, dirty = (subprocess.run([*git, *args], capture_output=True, text=True, check=True,
                                         timeout=30).stdout.strip()
                          for args in (["rev-parse", "HEAD"],
-                                      ["status", "--porcelain", "--untracked-files=no", "--",
-                                       "slidebench", "tasks"]))
+                                      ["status", "--porcelain", "--untracked-files=normal",
+                                       "--", "slidebench", "tasks"]))
     except (OSError, subprocess.SubprocessError):
         return f"slidebench {importlib.metadata.version('slidebench')}"
     return commit + ("-dirty" if dirty else "")

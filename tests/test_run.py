@@ -17,7 +17,7 @@ from hydra.errors import ConfigCompositionException
 from slidebench import methods
 from slidebench.loop import Budget, Loop
 from slidebench.record import read_episodes
-from slidebench.run import run
+from slidebench.run import code_version, run
 
 TINY = ["budget.pretrain_iters=60", "budget.target_iters=60", "budget.eval_every=20",
         "budget.eval_episodes=1", "budget.checkpoint_every=20", "method.stage.warmup=20",
@@ -237,3 +237,17 @@ def test_cli_bad_input_is_one_line_and_exit_2(tmp_path: Path, words: list[str],
     assert len(errors) == 1 and names in errors[0], result.stderr[-2000:]
     assert "Traceback" not in result.stderr and "it/s" not in result.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file"]
+
+
+def test_code_version_counts_an_untracked_module_as_dirty(tmp_path: Path) -> None:
+    def git(*args: str) -> None:
+        subprocess.run(["git", "-C", str(tmp_path), *args], check=True, capture_output=True)
+
+    git("init", "-q")
+    (tmp_path / "slidebench").mkdir()
+    (tmp_path / "slidebench" / "a.py").write_text("")
+    git("add", ".")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-q", "-m", "c")
+    assert not code_version(tmp_path).endswith("-dirty")
+    (tmp_path / "slidebench" / "my_method.py").write_text("")
+    assert code_version(tmp_path).endswith("-dirty")
