@@ -440,3 +440,24 @@ def test_report_text_has_every_section(tmp_path: Path, frame: pd.DataFrame, orac
         assert word in text
     assert text == report.build(frame, oracle, root, sweeps_dir=None, **REPS)     # reproducible
     assert np.isfinite(float(text.split("Total: ")[1].split(" ")[0]))
+
+
+def test_curves_draws_any_results_directory_without_touching_paper(tmp_path: Path) -> None:
+    """A user's own sweep (here one sweep, two variants, two tasks) gets one panel per task and
+    one line per method and variant, written into the results directory itself by default; a
+    sweep's own folder reads the same."""
+    from slidebench.figures import curves
+    from slidebench.figures.__main__ import main as fig_main
+
+    small = synthetic.synthetic_frame(iterations=ITERS, sweeps=("ablation_entropy",))
+    root = synthetic.write_tree(small, tmp_path / "mine")
+    assert fig_main(["curves", str(root)]) == 0
+    assert sorted(p.name for p in root.glob("curves.*")) == ["curves.pdf", "curves.png"]
+    assert fig_main(["curves", str(root / "ablation_entropy"), "--out", str(tmp_path / "o")]) == 0
+    _built(sorted((tmp_path / "o").glob("curves.*")), "curves")
+    frame = data.load_results(root)
+    lines = {curves.label(m, v) for m, v in zip(frame["method"], frame["variant"], strict=True)}
+    assert len(lines) == frame.groupby(["method", "variant"]).ngroups > 1
+    with pytest.raises(SystemExit) as exit_info:
+        fig_main(["curves", str(tmp_path / "nothing")])
+    assert exit_info.value.code == 2

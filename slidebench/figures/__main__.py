@@ -29,6 +29,9 @@ COMMANDS: dict[str, Command] = {
                                                 "(issue 6): fig5 RUN_DIR"),
     "fig6": Command("slidebench.figures.fig6", "Fig. 6, return vs iterations per target, six methods"),
     "fig7": Command("slidebench.figures.fig7", "Fig. 7, the ablations on PushEnv-A"),
+    "curves": Command("slidebench.figures.curves", "curves RESULTS_DIR: any results' learning "
+                                                   "curves, one panel per task, one line per "
+                                                   "method and variant"),
     "profile": Command("slidebench.figures.profiles", "performance profile and IQM/mean CIs"),
     "stats": Command("slidebench.figures.summary", "aggregate statistics -> paper/stats.csv"),
     "report": Command("slidebench.figures.report", "paper/REPORT.md: verdicts on the paper's claims"),
