@@ -83,7 +83,7 @@ from slidebench import results
 from slidebench.sweep.__main__ import prepare
 from slidebench.sweep.launch import cores
 from slidebench.sweep.plan import disk_state
-DEFAULT_S_PER_ITER = 0.011
+DEFAULT_S_PER_ITER = 0.015   # 12 ms per iteration at 5 ms physics (bench iteration), + start-up
 sweep, plan = prepare(sys.argv[1], sys.argv[2:])
 done = [r for r in plan if disk_state(r) == "complete"]
 todo = [r for r in plan if disk_state(r) != "complete"]
