@@ -1,15 +1,20 @@
 """The Sawyer arm as a composer entity, modelled from Rethink Robotics' published kinematics.
 
-Why primitive geoms instead of a mesh model: the link lengths, joint axes, joint limits and link
+Why primitive geoms for the dynamics: the link lengths, joint axes, joint limits and link
 masses below are the published Sawyer URDF values (`sawyer_description`), so the arm's reach and
-posture match the real robot, while capsules keep rendering cheap and add no asset files or
-licences. The arm links are visual only (no contacts): the hand is driven by a mocap weld (a target
-end-effector pose, as in the paper's position control), so only the gripper's geoms touch the
-world; this keeps each physics step cheap and makes the end-effector motion independent of arm
-self-collisions, which the paper's controller does not model either.
+posture match the real robot; hidden capsules (geom group 3) carry the link masses. The Sawyer's
+look comes from Rethink's visual meshes as packaged by Meta-World (MIT, decimated; see
+assets/sawyer/ORIGIN.md), expressed in the same URDF link frames, visual only and massless
+(issue 14, item 8: a reader of a figure should see a Sawyer). No arm link collides: the hand is
+driven by a mocap weld (a target end-effector pose, as in the paper's position control), so only
+the gripper's geoms touch the world; this keeps each physics step cheap and makes the
+end-effector motion independent of arm self-collisions, which the paper's controller does not
+model either.
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 from dm_control import composer, mjcf
@@ -35,6 +40,11 @@ _JOINTS = (
     ("right_j6", (0.0, -0.11, 0.1053), (-np.pi / 2, -0.17453, np.pi), -4.7124, 4.7124, 0.3292,
      ((0.0, 0.0, -0.02), (0.0, 0.0, 0.02)), 0.04),
 )
+MESH_DIR = Path(__file__).parent / "assets" / "sawyer"
+# Meta-World's pose of the pedestal mesh in the arm-base frame (its xyz_base.xml), and of the head
+# on right_l0 (the URDF's head joint origin).
+_PEDESTAL_POSE = ((0.26, 0.345, -0.91488), (0.5, 0.5, -0.5, -0.5))
+_HEAD_POS = (0.0, 0.0, 0.2965)
 _HAND_OFFSET = 0.0245            # right_hand frame on right_l6 (URDF)
 NEUTRAL_QPOS = (0.0, -1.18, 0.0, 2.18, 0.0, 0.57, 1.5708)   # Rethink's neutral pose
 
@@ -66,15 +76,26 @@ class Sawyer(composer.Entity):
         default.geom.rgba = (0.55, 0.08, 0.08, 1.0)
         default.geom.group = 1
 
+        for mesh in ("pedestal", "base", "head", *(f"l{k}" for k in range(7))):
+            self._mjcf_root.asset.add("mesh", name=mesh, file=str(MESH_DIR / f"{mesh}.stl"),
+                                      inertia="shell")
+        visual = {"type": "mesh", "mass": 0.0, "group": 1}
         body = self._mjcf_root.worldbody.add("body", name="base", pos=(0, 0, 0))
         body.add("geom", type="cylinder", size=(0.08, 0.04), pos=(0, 0, 0.0), mass=2.0687,
-                 rgba=(0.2, 0.2, 0.2, 1))
+                 rgba=(0.2, 0.2, 0.2, 1), group=3)
+        body.add("geom", name="base_mesh", mesh="base", **visual)
+        body.add("geom", name="pedestal_mesh", mesh="pedestal", pos=_PEDESTAL_POSE[0],
+                 quat=_PEDESTAL_POSE[1], rgba=(0.2, 0.2, 0.2, 1), **visual)
         self._joints = []
         for idx, (jname, xyz, rpy, low, high, mass, (p0, p1), radius) in enumerate(_JOINTS):
             body = body.add("body", name=f"right_l{idx}", pos=xyz, quat=_quat(rpy), gravcomp=1)
             self._joints.append(body.add("joint", name=jname, type="hinge", axis=(0, 0, 1),
                                          range=(low, high)))
-            body.add("geom", type="capsule", fromto=(*p0, *p1), size=(radius,), mass=mass)
+            body.add("geom", type="capsule", fromto=(*p0, *p1), size=(radius,), mass=mass,
+                     group=3)
+            body.add("geom", name=f"l{idx}_mesh", mesh=f"l{idx}", **visual)
+            if idx == 0:
+                body.add("geom", name="head_mesh", mesh="head", pos=_HEAD_POS, **visual)
         self._hand = body.add("body", name="hand", pos=(0, 0, _HAND_OFFSET),
                               quat=_quat((0.0, 0.0, np.pi / 2)), gravcomp=1)
         hand = self._hand

@@ -123,6 +123,15 @@ class TableArena(composer.Arena):
             "geom", name="table_top", type="box", size=TABLE_HALF, pos=(0, 0, -TABLE_HALF[2]),
             rgba=(0.72, 0.6, 0.45, 1), friction=TABLE_FRICTION,
             solref=objs.CONTACT_SOLREF, solimp=objs.CONTACT_SOLIMP)
+        # Four visual legs down to the floor (our choice; contype 0, static: no dynamics).
+        for sx in (-1, 1):
+            for sy in (-1, 1):
+                root.worldbody.add(
+                    "geom", name=f"table_leg_{sx:+d}{sy:+d}".replace("+", "p").replace("-", "m"),
+                    type="box", size=(0.025, 0.025, 0.5 * (0.75 - 2 * TABLE_HALF[2])),
+                    pos=(sx * (TABLE_HALF[0] - 0.04), sy * (TABLE_HALF[1] - 0.04),
+                         -2 * TABLE_HALF[2] - 0.5 * (0.75 - 2 * TABLE_HALF[2])),
+                    rgba=(0.55, 0.45, 0.34, 1), contype=0, conaffinity=0, group=1)
         root.worldbody.add("camera", name="overview", pos=(0.95, 0.0, 0.85),
                            xyaxes=(0, 1, 0, -0.6, 0, 0.8))
         root.worldbody.add("camera", name="top", pos=(0.0, 0.0, 1.3), xyaxes=(0, 1, 0, -1, 0, 0))
