@@ -252,6 +252,9 @@ def test_foxglove_channels_decode_with_foxglove_schemas(recorded) -> None:
     scene, episode = scenes[0], episodes[0]
     entities = {e.id: e for e in scene.entities}
     assert {"world", "sawyer/hand", "object0/body", "can_marker", "box_marker"} <= set(entities)
+    # the arm is drawn: its link capsules (hidden behind meshes in renders) are in the scene
+    arm = [e for key, e in entities.items() if key.startswith("sawyer/") and e.cylinders]
+    assert len(arm) >= 5, sorted(entities)
     assert entities["object0/body"].frame_locked and entities["world"].frame_id == "world"
     marker = entities["can_marker"].cylinders[0]
     assert marker.pose.position.x == pytest.approx(episode.params["can_goal_x"])

@@ -31,7 +31,9 @@ from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf.timestamp_pb2 import Timestamp
 
 WORLD = "world"
-VISIBLE_GROUPS = (0, 1, 2)     # MuJoCo's default visible geom groups (sites and group 4 are not)
+# MuJoCo's default visible geom groups (sites and group 4 are not), plus group 3: the arm's link
+# capsules, hidden in renders behind the Sawyer meshes, which Foxglove's primitives cannot draw
+FOXGLOVE_GROUPS = (0, 1, 2, 3)
 _G = mujoco.mjtGeom
 _BOX, _SPHERE, _CYLINDER, _CAPSULE, _PLANE = (int(t) for t in (
     _G.mjGEOM_BOX, _G.mjGEOM_SPHERE, _G.mjGEOM_CYLINDER, _G.mjGEOM_CAPSULE, _G.mjGEOM_PLANE))
@@ -65,7 +67,7 @@ def _drawn_geoms(model: mujoco.MjModel, body: int, hidden_too: bool = False) -> 
     if start < 0:
         return []
     return [g for g in range(start, start + count)
-            if model.geom_group[g] in VISIBLE_GROUPS and (hidden_too or model.geom_rgba[g, 3] > 0)
+            if model.geom_group[g] in FOXGLOVE_GROUPS and (hidden_too or model.geom_rgba[g, 3] > 0)
             and int(model.geom_type[g]) in (_BOX, _SPHERE, _CYLINDER, _CAPSULE, _PLANE)]
 
 
