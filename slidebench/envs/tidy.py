@@ -134,7 +134,7 @@ class TidyTask(TabletopTask):
                 continue
             other = np.where(mine[:, 0], pairs[:, 1], pairs[:, 0])[touching]
             out[i, 0] = self._support[i] >= 0 and bool(np.any(other == self._support[i]))
-            out[i, 1] = bool(np.isin(other, self._pads).any())
+            out[i, 1] = bool((other[:, None] == self._pads).any())
         return out
 
     def _supports(self) -> np.ndarray:
@@ -152,8 +152,8 @@ class TidyTask(TabletopTask):
         only; objects whose category belongs on the table never count): inside the shelf's
         footprint, on the shelf or under it, touching that surface and neither finger pad.
         Why the contacts: an object still held in the closed gripper 7 mm above the table was
-        paid for before, and often never released."""
-        contacts = self.resting(physics)
+        paid for before, and often never released. The contact list is read only when some
+        object is where it belongs (most steps none is: the scan was 5% of a TidyEnv step)."""
         positions = self.object_positions(physics)
         racks = self.rack_geometry()
         out = np.zeros(N_SLOTS, dtype=bool)
@@ -169,10 +169,12 @@ class TidyTask(TabletopTask):
                       and abs(y - rack["y"]) < RACK_HALF_DEPTH)
             shelf_top = rack["height"] + 2 * PLATE_HALF_THICKNESS
             if where.endswith("top"):
-                placed = inside and abs(z - half_h - shelf_top) < 0.01   # on the shelf
+                out[i] = inside and abs(z - half_h - shelf_top) < 0.01   # on the shelf
             else:
-                placed = inside and z < rack["height"] and z - half_h < 0.01
-            out[i] = placed and contacts[i, 0] and not contacts[i, 1]
+                out[i] = inside and z < rack["height"] and z - half_h < 0.01
+        if out.any():
+            contacts = self.resting(physics)
+            out &= contacts[:, 0] & ~contacts[:, 1]
         return out
 
     def _on_episode_start(self, physics: mjcf.Physics) -> None:
