@@ -28,6 +28,7 @@ import shutil
 import subprocess
 import sys
 import time
+import warnings
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -212,6 +213,10 @@ def setup_torch(cfg: Mapping[str, Any]) -> None:
     torch.set_num_threads(cfg["threads"])
     torch.manual_seed(cfg["seed"])
     torch.set_flush_denormal(True)
+    # torch.compile's own tracing calls a deprecated torch.jit API, one warning per compiled
+    # graph: noise to a user, nothing they can act on; every other warning still shows
+    warnings.filterwarnings("ignore", message=r"`torch\.jit\.script_method` is deprecated",
+                            category=DeprecationWarning)
 
 
 def run(cfg: Mapping[str, Any]) -> Path:

@@ -251,3 +251,17 @@ def test_code_version_counts_an_untracked_module_as_dirty(tmp_path: Path) -> Non
     assert not code_version(tmp_path).endswith("-dirty")
     (tmp_path / "slidebench" / "my_method.py").write_text("")
     assert code_version(tmp_path).endswith("-dirty")
+
+
+def test_runs_silence_only_torch_compiles_deprecation_noise(run_config) -> None:
+    import warnings
+
+    from slidebench.run import setup_torch
+
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        setup_torch(run_config())
+        warnings.warn("`torch.jit.script_method` is deprecated. Please switch", DeprecationWarning,
+                      stacklevel=1)
+        warnings.warn("something else is deprecated", DeprecationWarning, stacklevel=1)
+    assert [str(w.message) for w in seen] == ["something else is deprecated"]
