@@ -108,7 +108,7 @@ class DiscriminatorLearner:
     def score(self, traj: Mapping[str, torch.Tensor], z: torch.Tensor
               ) -> tuple[torch.Tensor, torch.Tensor]:
         """(log q(z|tau) [B], whether q's most likely skill is z [B]) with the current weights,
-        without gradients: SLIDE scores each episode so before q has trained on it."""
+        without gradients: SLIDE scores each episode with it before q has trained on it."""
         traj, z = self._inputs(traj, z)
         with torch.no_grad():
             logits = self.net(traj)

@@ -318,11 +318,11 @@ def leave_one_out_baseline(z: torch.Tensor, score: torch.Tensor, n_skills: int) 
     = 0: the baseline removes the between-skill variance without biasing the gradient.
     """
     n = len(score)
+    if n == 1:
+        return score.clone()
     sums = torch.zeros(n_skills, dtype=score.dtype, device=score.device).index_add_(0, z, score)
     counts = torch.bincount(z, minlength=n_skills)[z]
     own = (sums[z] - score) / (counts - 1).clamp(min=1)
-    if n == 1:
-        return score.clone()
     everyone = (score.sum() - score) / (n - 1)
     return torch.where(counts > 1, own, everyone)
 

@@ -43,17 +43,16 @@ class Budget:
     checkpoint_every: int
 
 
-def env_info(env: TabletopEnvironment, pretrain_iters: int = 0, target_iters: int = 0
-             ) -> EnvInfo:
-    """The static facts a method is built from (shapes, action bounds, the task space, the
-    stages' lengths)."""
+def env_info(env: TabletopEnvironment, target_iters: int = 0) -> EnvInfo:
+    """The static facts a method is built from (shapes, action bounds, the task space, the target
+    stage's length, the most the target task can pay)."""
     timestep = env.reset()
     spec = env.action_spec()
     return EnvInfo(family=env.task.family, layout=ObsLayout.from_observation(timestep.observation),
                    act_dim=int(spec.shape[0]), action_low=np.asarray(spec.minimum),
                    action_high=np.asarray(spec.maximum), space=env.task.space,
-                   horizon=EPISODE_STEPS, pretrain_iters=pretrain_iters,
-                   target_iters=target_iters, return_bound=env.task.return_bound())
+                   horizon=EPISODE_STEPS, target_iters=target_iters,
+                   return_bound=env.task.return_bound())
 
 
 class _ParamsSlot:
@@ -146,7 +145,7 @@ class Loop:
         self.eval_env = make_env(task, seed=int(seeds[2]))
         self._eval_seed = int(seeds[2])
         self.rng = np.random.default_rng(int(seeds[3]))
-        info = env_info(self.target_env, budget.pretrain_iters, budget.target_iters)
+        info = env_info(self.target_env, budget.target_iters)
         self.layout = info.layout
         self.method = method = method_factory(info)
         self.state = LoopState(phase="pretrain" if method.pretrains and budget.pretrain_iters

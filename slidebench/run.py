@@ -48,7 +48,7 @@ from slidebench.envs.spec import targets
 from slidebench.envs.tabletop import EPISODE_STEPS
 from slidebench.loop import Budget, Loop
 from slidebench.methods.protocol import EnvInfo, Method
-from slidebench.record import check_record_config, recorder_from_config
+from slidebench.record import Recorder, check_record_config, recorder_from_config
 from slidebench.sac import compile_fallbacks
 
 EVAL_COLUMNS = ("iteration", "average_return", "std_return", "episodes")
@@ -238,7 +238,7 @@ def run(cfg: Mapping[str, Any]) -> Path:
         raise
 
 
-def _run(cfg: Mapping[str, Any], budget: Budget, path: Path, recorder: Any,
+def _run(cfg: Mapping[str, Any], budget: Budget, path: Path, recorder: Recorder | None,
          rundir: RunDir) -> Path:
     if results.is_complete(path, needs_skills=bool(cfg.get("pretrain_only", False))):
         print(f"{path}: already complete")

@@ -11,17 +11,20 @@ itself, so the committed paper/ is written only when asked for.
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 import pandas as pd
 import seaborn as sns
-from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from slidebench.figures import data
-from slidebench.figures.fig6 import kilo
-from slidebench.figures.plotting import ORACLE_STYLE, method_label, save
+from slidebench.figures.plotting import (
+    ORACLE_STYLE,
+    label_return_axes,
+    method_label,
+    save,
+    task_panels,
+)
 
 NAME = "curves"
 
@@ -42,31 +45,22 @@ def draw(frame: pd.DataFrame, oracle: pd.DataFrame | None, out: str | Path) -> l
     frame["line"] = frame["line"].map(lambda name: f"{name} ({seeds[name]} seed"
                                       f"{'s' if seeds[name] > 1 else ''})")
     tasks = list(dict.fromkeys(sorted(frame["task"])))
-    ncols = min(3, len(tasks))
-    nrows = math.ceil(len(tasks) / ncols)
-    fig = Figure(figsize=(4.2 * ncols, 3.3 * nrows + 0.8), layout="constrained")
-    axes = fig.subplots(nrows, ncols, squeeze=False)
-    for ax in axes.flat[len(tasks):]:
-        ax.set_visible(False)
+    fig, axes = task_panels(len(tasks), legend_height=0.8)
     lines = sorted(frame["line"].unique())
     colours = dict(zip(lines, sns.color_palette("tab10", len(lines)), strict=True))
-    for ax, task in zip(axes.flat, tasks, strict=False):
+    for ax, task in zip(axes, tasks, strict=True):
         sub = frame[frame["task"] == task]
         sns.lineplot(data=sub, x="iteration", y="average_return", hue="line",
                      hue_order=[n for n in lines if n in set(sub["line"])], palette=colours,
                      errorbar="sd", ax=ax, legend=False, linewidth=1.4)
         if oracle is not None and task in oracle.index:
             ax.axhline(float(oracle.loc[task, "oracle_return"]), **ORACLE_STYLE)
-        ax.set_title(task)
-        ax.set_xlabel("iterations")
-        ax.set_ylabel("average return")
-        ax.xaxis.set_major_formatter(kilo)
-        ax.grid(alpha=0.3)
+        label_return_axes(ax, task)
     handles = [Line2D([], [], color=colours[n], linewidth=2, label=n) for n in lines]
     if oracle is not None and any(t in oracle.index for t in tasks):
         handles.append(Line2D([], [], label="oracle (scripted)", **ORACLE_STYLE))
-    fig.legend(handles=handles, loc="outside lower center", ncol=max(1, min(len(handles), ncols - 1)),
-               frameon=False)
+    columns = max(1, min(len(handles), min(3, len(axes)) - 1))    # one fewer than the panels
+    fig.legend(handles=handles, loc="outside lower center", ncol=columns, frameon=False)
     return save(fig, out, NAME)
 
 

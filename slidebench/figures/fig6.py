@@ -9,26 +9,26 @@ Output: paper/fig6.png and paper/fig6.pdf.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from pathlib import Path
 
 import pandas as pd
 import seaborn as sns
-from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.ticker import FuncFormatter
 
 from slidebench.figures import data
 from slidebench.figures.data import COMPARISON, MissingRun
-from slidebench.figures.plotting import ORACLE_STYLE, method_label, palette, parser, save
+from slidebench.figures.plotting import (
+    ORACLE_STYLE,
+    label_return_axes,
+    method_label,
+    palette,
+    parser,
+    save,
+    task_panels,
+)
 
 NAME = "fig6"
-
-
-def kilo(value: float, _pos: int = 0) -> str:
-    """Axis ticks in thousands of iterations: 20000 -> '20k'."""
-    return f"{value / 1000:g}k" if value else "0"
 
 
 def missing_note(missing: Sequence[MissingRun], task: str, expected: pd.DataFrame) -> str:
@@ -58,14 +58,9 @@ def draw(frame: pd.DataFrame, oracle: pd.DataFrame | None, out: str | Path, *,
     tasks = list(dict.fromkeys(expected["task"]))
     methods = list(dict.fromkeys(expected["method"]))
     colours = palette()
-    ncols = min(3, len(tasks))
-    nrows = math.ceil(len(tasks) / ncols)
-    fig = Figure(figsize=(4.2 * ncols, 3.3 * nrows + 0.6), layout="constrained")
-    axes = fig.subplots(nrows, ncols, squeeze=False)
-    for ax in axes.flat[len(tasks):]:
-        ax.set_visible(False)
+    fig, axes = task_panels(len(tasks), legend_height=0.6)
     last = float(rows["iteration"].max()) if not rows.empty else 1.0
-    for ax, task in zip(axes.flat, tasks, strict=False):
+    for ax, task in zip(axes, tasks, strict=True):
         sub = rows[rows["task"] == task]
         if sub.empty:
             ax.text(0.5, 0.5, "no complete runs", ha="center", va="center", transform=ax.transAxes,
@@ -82,11 +77,7 @@ def draw(frame: pd.DataFrame, oracle: pd.DataFrame | None, out: str | Path, *,
         if note and not sub.empty:
             ax.text(0.02, 0.98, note, ha="left", va="top", fontsize=6.5, color="firebrick",
                     transform=ax.transAxes, bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "none"})
-        ax.set_title(task)
-        ax.set_xlabel("iterations")
-        ax.set_ylabel("average return")
-        ax.xaxis.set_major_formatter(FuncFormatter(kilo))
-        ax.grid(alpha=0.3)
+        label_return_axes(ax, task)
     handles = [Line2D([], [], color=colours.get(m, "grey"), linewidth=2, label=method_label(m))
                for m in methods]
     if oracle is not None:

@@ -7,12 +7,15 @@ works headless and in tests without choosing a backend.
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import seaborn as sns
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter
 
 from slidebench.figures.data import METHOD_LABELS, METHODS
 
@@ -30,6 +33,32 @@ def palette() -> dict[str, tuple[float, float, float]]:
 def method_label(method: str) -> str:
     """The name a method carries in legends and tables."""
     return METHOD_LABELS.get(method, method)
+
+
+def kilo(value: float, _pos: int = 0) -> str:
+    """Axis ticks in thousands of iterations: 20000 -> '20k'."""
+    return f"{value / 1000:g}k" if value else "0"
+
+
+def task_panels(n_tasks: int, legend_height: float) -> tuple[Figure, list[Axes]]:
+    """A figure of one return-vs-iterations panel per task, three to a row (the unused ones of
+    the last row hidden), with `legend_height` inches below for a figure legend."""
+    ncols = min(3, n_tasks)
+    nrows = math.ceil(n_tasks / ncols)
+    fig = Figure(figsize=(4.2 * ncols, 3.3 * nrows + legend_height), layout="constrained")
+    axes = list(fig.subplots(nrows, ncols, squeeze=False).flat)
+    for ax in axes[n_tasks:]:
+        ax.set_visible(False)
+    return fig, axes[:n_tasks]
+
+
+def label_return_axes(ax: Axes, title: str) -> None:
+    """Title, axis labels, iterations in thousands and a light grid: every curve panel's look."""
+    ax.set_title(title)
+    ax.set_xlabel("iterations")
+    ax.set_ylabel("average return")
+    ax.xaxis.set_major_formatter(FuncFormatter(kilo))
+    ax.grid(alpha=0.3)
 
 
 def save(fig: Figure, out: str | Path, name: str, formats: Sequence[str] = FORMATS) -> list[Path]:

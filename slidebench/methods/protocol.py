@@ -33,8 +33,6 @@ class EnvInfo:
     action_high: np.ndarray
     space: TaskSpace
     horizon: int
-    pretrain_iters: int = 0
-    """Iterations of this run's pre-training stage (0: none), for schedules set as a fraction."""
     target_iters: int = 0
     """Iterations of this run's target stage, for schedules set as a fraction of it (epsilon)."""
     return_bound: float = math.inf

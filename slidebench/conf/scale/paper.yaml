@@ -2,6 +2,9 @@
 # The paper's protocol ("Quantitative Results in Target Tasks"): 500K pre-training iterations,
 # 800k target iterations, 50 evaluation episodes every 10k iterations.
 budget: {pretrain_iters: 500000, target_iters: 800000, eval_every: 10000, eval_episodes: 50, checkpoint_every: 10000}
+# Step schedules: SAC's warm-up of 1000 steps (50 episodes; StageConfig.warmup) is set here per
+# scale; pi_h's epsilon decays over a fraction of the target stage (DQNConfig.epsilon_decay: 80k
+# steps here); SLIDE's q and g update from the first episode at every scale.
 method:
   stage: {replay_capacity: 1000000, warmup: 1000}
 compile: true            # 3.5x faster SAC updates here; ~6 s warm compile per run
