@@ -35,9 +35,11 @@ def uniform_policy(spec: Any, rng: np.random.Generator) -> Callable[[Any], np.nd
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=positive_int, default=10)
-    parser.add_argument("--seed", type=int, default=0)
+    """Print each target's oracle and random-policy returns and the seconds they took."""
+    parser = argparse.ArgumentParser(prog="python -m slidebench.demo", description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=positive_int, default=10,
+                        help="episodes per target and policy (default: %(default)s)")
+    parser.add_argument("--seed", type=int, default=0, help="env and random-policy seed (default: 0)")
     args = parser.parse_args(argv)
     print(f"{'target':<11} {'oracle mean ± std':>20} {'random mean':>12} {'s':>6}")
     for name in targets():

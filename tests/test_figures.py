@@ -120,10 +120,53 @@ def test_allow_missing_warns_by_name_and_draws(tmp_path: Path, frame: pd.DataFra
     lacking = lacking[~((lacking["method"] == "uniform") & (lacking["task"] == "PushEnv-C"))]
     with pytest.warns(UserWarning, match="comparison/hrl/TidyEnv-A/default/seed4") as record:
         _built(fig6.draw(lacking, oracle, tmp_path, allow_missing=True), "fig6")
-    assert "comparison/uniform/PushEnv-C/default/seed0" in str(record[0].message)
-    no_terms = lacking[lacking["sweep"] != "ablation_terms"]
-    with pytest.warns(UserWarning, match="ablation_terms/slide/PushEnv-A/full/seed0"):
-        _built(fig7.draw(no_terms, oracle, tmp_path, allow_missing=True), "fig7")
+    assert "comparison/uniform/PushEnv-C/default/seed{0,1,2,3,4}" in str(record[0].message)
+    no_full = lacking[~((lacking["sweep"] == "ablation_terms") & (lacking["variant"] == "full"))]
+    with pytest.warns(UserWarning, match=r"ablation_terms/slide/PushEnv-A/full/seed\{0,1,2,3,4\}"):
+        _built(fig7.draw(no_full, oracle, tmp_path, allow_missing=True), "fig7")
+
+
+def test_fig7_draws_the_ablations_that_have_results(tmp_path: Path, oracle: pd.DataFrame,
+                                                    monkeypatch: pytest.MonkeyPatch,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    """One ablation's results draw its panel and name the other two in one line; a drawn ablation
+    lacking runs is summarised per variant; no ablation results at all is one line and exit 2.
+    Results other than the default results/ get their figure beside them, never in paper/."""
+    monkeypatch.chdir(tmp_path)
+    skills = synthetic.synthetic_frame(iterations=ITERS, sweeps=("ablation_skills",))
+    root = synthetic.write_tree(skills, tmp_path / "mine")
+    oracle.reset_index().to_csv(root / data.ORACLE_FILE, index=False)
+    assert cli.main(["fig7", "--results", str(root)]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith("fig7: skipped 2 of 3 panels (Objective terms, Target intra-skill entropy): "
+                             "no results of ablation_terms, ablation_entropy")
+    assert err[0].endswith(f"in {root} (make them with `python -m slidebench.sweep sweeps/SWEEP.yaml` "
+                           "for SWEEP in ablation_terms, ablation_entropy)")
+    _built(sorted(root.glob("fig7.*")), "fig7")
+    png = (root / "fig7.png").read_bytes()
+    assert int.from_bytes(png[16:20], "big") == int(4.5 * plotting.DPI)       # one panel wide
+    assert not (tmp_path / "paper").exists()
+
+    partial = skills[skills["variant"] != "K1"]
+    for seed in (1, 3):
+        partial = _drop(partial, "ablation_skills", "slide", "PushEnv-A", "K4", seed)
+    assert cli.main(["fig7", "--results", str(synthetic.write_tree(partial, tmp_path / "partial"))]) == 1
+    err = capsys.readouterr().err
+    assert "7 of 25 expected runs missing" in err and len(err.splitlines()) == 5, err
+    assert "ablation_skills/slide/PushEnv-A/K1/seed{0,1,2,3,4} (no results)" in err
+    assert "ablation_skills/slide/PushEnv-A/K4/seed{1,3} (no results)" in err
+
+    (tmp_path / "none").mkdir()
+    assert cli.main(["fig7", "--results", str(tmp_path / "none")]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1 and err[0].startswith(
+        "fig7: error: no results of ablation_terms, ablation_skills, ablation_entropy in ")
+    assert cli.run("fig7", ["--results", str(tmp_path / "none")], skip_empty=True) == 0     # in `all`
+    assert capsys.readouterr().err.startswith("fig7: skipped: no results of")
+    assert plotting.parse("fig7", "", []).out == plotting.PAPER                  # the default results/
+    assert plotting.parse("fig7", "", ["--results", "./results/"]).out == plotting.PAPER
+    assert plotting.parse("fig7", "", ["--results", "mine"]).out == Path("mine")
 
 
 def test_missing_oracle_is_an_error_unless_allowed(tmp_path: Path, frame: pd.DataFrame) -> None:
@@ -221,14 +264,13 @@ def test_figures_do_not_import_methods() -> None:
 # Command line
 
 
-def test_dispatcher_help_unknown_and_fig5_hook(capsys: pytest.CaptureFixture[str]) -> None:
-    assert cli.main(["--help"]) == 0
-    assert "fig6" in capsys.readouterr().out
-    assert cli.main(["nope"]) == 2
-    assert "unknown command" in capsys.readouterr().err
-    if importlib.util.find_spec("slidebench.figures.fig5") is None:
-        assert cli.main(["fig5", "some/run"]) == 2
-        assert "slidebench/figures/fig5.py does not exist" in capsys.readouterr().err
+def test_dispatcher_refuses_an_unknown_or_absent_command(capsys: pytest.CaptureFixture[str]) -> None:
+    """(Its --help: tests/test_cli.py.)"""
+    for argv in (["nope"], []):
+        with pytest.raises(SystemExit) as exit_info:
+            cli.main(argv)
+        assert exit_info.value.code == 2
+        assert capsys.readouterr().err.startswith("usage: python -m slidebench.figures ")
     assert set(cli.ALL) <= set(cli.COMMANDS) and "fig5" in cli.COMMANDS
 
 
@@ -405,7 +447,7 @@ def test_absent_sweeps_make_their_claims_inconclusive(tmp_path: Path, frame: pd.
     with pytest.warns(UserWarning, match="ablation_terms"):
         v = _verdicts(only, oracle, tmp_path)
     assert v[1] == Verdict.REPRODUCED and v[4] == v[5] == v[6] == Verdict.INCONCLUSIVE
-    with pytest.raises(MissingRunsError, match="ablation_entropy/slide/PushEnv-A/H5/seed4"):
+    with pytest.raises(MissingRunsError, match=r"ablation_entropy: not run \(all 25 runs missing\)"):
         report.build(only, oracle, tmp_path, sweeps_dir=None)
     partial = _drop(frame, "ablation_skills", "slide", "PushEnv-A", "K4", 1)
     partial = _drop(partial[partial["sweep"] != "ablation_entropy"], "ablation_skills", "slide", "PushEnv-A",

@@ -1,15 +1,18 @@
 """The paper's figures, statistics and reproduction report, from results/ only (never trains).
 
-`python -m slidebench.figures fig6|fig7|profile|stats|report|oracle|all [--results results/]
-[--out paper/] [--allow-missing]` (and `fig5 RUN_DIR`, issue 6's). Modules:
+`python -m slidebench.figures COMMAND [options]` (`--help` lists the commands, `COMMAND --help`
+each one's options). Modules:
 
 - data.py      the results contract (`slidebench.results.load` -> long DataFrame), the expected
                run grid, completeness checks (MissingRunsError), oracle table, compute used
 - stats.py     pure statistics: final return, oracle normalisation, IQM / mean / P(X > Y) with
                stratified bootstrap CIs, performance profiles
-- fig6.py, fig7.py, profiles.py   the figures (PNG + PDF); summary.py the `stats` tables
+- fig5.py, fig6.py, fig7.py, curves.py, profiles.py   the figures (PNG + PDF), plotting.py
+               their shared pieces; summary.py the `stats` tables
 - report.py    paper/REPORT.md with a verdict per claim from explicit, tested rules
 - oracle.py    results/oracle.csv: the scripted oracle's return per target (a rollout)
 
 Import direction: nothing here imports slidebench.methods.
 """
+
+PROG = "python -m slidebench.figures"     # every command's usage line starts with it

@@ -17,7 +17,7 @@ import pandas as pd
 import seaborn as sns
 from matplotlib.lines import Line2D
 
-from slidebench.figures import data
+from slidebench.figures import PROG, data
 from slidebench.figures.plotting import (
     ORACLE_STYLE,
     label_return_axes,
@@ -66,7 +66,7 @@ def draw(frame: pd.DataFrame, oracle: pd.DataFrame | None, out: str | Path) -> l
 
 def main(argv: list[str] | None = None) -> int:
     """`python -m slidebench.figures curves RESULTS_DIR [--out DIR]`."""
-    p = argparse.ArgumentParser(prog="python -m slidebench.figures curves",
+    p = argparse.ArgumentParser(prog=f"{PROG} {NAME}",
                                 description=__doc__.splitlines()[0])
     p.add_argument("results", type=Path, help="a results directory (a sweep's results_dir, or any "
                                               "folder of run directories)")

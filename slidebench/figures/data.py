@@ -6,8 +6,10 @@ evaluation point of one run, a run being identified by `RUN_KEYS`. Runs live in
 `results/<sweep>/<method>/<task>/<variant>/seed<k>/` (eval.csv, status.json, config.yaml).
 
 A run that the expected grid names but the results lack (or hold unfinished) is never silently
-dropped: `check_runs` names it, and `require_complete` raises `MissingRunsError` listing every one,
-or, with `allow_missing=True`, warns with the same list and lets the figure mark it as missing.
+dropped: `check_runs` names it, and `complete_runs` raises `MissingRunsError` naming them in a few
+lines (`missing_lines`), or, with `allow_missing=True`, warns with the same lines and lets the
+figure mark them as missing. Results holding no run of a figure's sweeps at all are
+`NoResultsError`, one line saying how to make them.
 """
 
 from __future__ import annotations
@@ -44,17 +46,61 @@ ABLATIONS: dict[str, tuple[str, ...]] = {
 SWEEPS = (COMPARISON, *ABLATIONS)
 DEFAULT_VARIANT = "default"
 ORACLE_FILE = "oracle.csv"
+DEFAULT_RESULTS = Path("results")     # the figures' default results root
+
+
+def is_default_results(root: str | Path) -> bool:
+    """`root` is the default results/ (relative to the working directory, however it is spelled)."""
+    return Path(root).resolve() == DEFAULT_RESULTS.resolve()
+
+
+def sweep_hint(sweeps: Sequence[str]) -> str:
+    """The command that makes the sweeps' runs (it skips the runs already complete, so it also
+    finishes a sweep), for error messages. Where it writes (its results_dir= and scale=) is the
+    sweep runner's to say, so it is not repeated here."""
+    if len(sweeps) == 1:
+        return f"`python -m slidebench.sweep sweeps/{sweeps[0]}.yaml`"
+    return f"`python -m slidebench.sweep sweeps/SWEEP.yaml` for SWEEP in {', '.join(sweeps)}"
 
 
 class MissingRunsError(ValueError):
-    """Runs the expected grid names are absent or unfinished in the results; the message lists them."""
+    """Runs the expected grid names are absent or unfinished in the results; the message names
+    them in a few lines (`missing_lines`) and says how to finish them."""
 
-    def __init__(self, missing: Sequence[MissingRun], root: str | Path | None = None) -> None:
+    def __init__(self, missing: Sequence[MissingRun], expected: pd.DataFrame,
+                 root: str | Path | None = None) -> None:
         self.missing = list(missing)
         where = f" in {root}" if root is not None else ""
-        lines = "\n  ".join(str(m) for m in self.missing)
-        super().__init__(f"{len(self.missing)} expected run(s) missing or unfinished{where}:\n  {lines}\n"
-                         "(run the sweep to completion, or pass --allow-missing to draw them as missing)")
+        lines = "\n  ".join(missing_lines(self.missing, expected))
+        sweeps = list(dict.fromkeys(m.sweep for m in self.missing))
+        super().__init__(f"{len(self.missing)} of {len(expected)} expected runs missing or unfinished"
+                         f"{where}:\n  {lines}\n(finish them with {sweep_hint(sweeps)}; or pass "
+                         "--allow-missing to draw them as missing)")
+
+
+def no_results(sweeps: Sequence[str], root: str | Path | None = None) -> str:
+    """One line: the results hold no run of `sweeps`, and the command that makes them."""
+    where = f" in {root}" if root is not None else ""
+    return f"no results of {', '.join(sweeps)}{where} (make them with {sweep_hint(sweeps)})"
+
+
+class NoResultsError(ValueError):
+    """The results hold no run of any sweep a figure reads: nothing to draw (`no_results`)."""
+
+    def __init__(self, sweeps: Sequence[str], root: str | Path | None = None) -> None:
+        self.sweeps = list(sweeps)
+        super().__init__(no_results(self.sweeps, root))
+
+
+def sweeps_with_results(frame: pd.DataFrame, sweeps: Sequence[str],
+                        root: str | Path | None = None) -> list[str]:
+    """Those of `sweeps` with at least one run in the frame (finished or not), in their order;
+    NoResultsError when none has."""
+    present = set(frame["sweep"])
+    found = [s for s in sweeps if s in present]
+    if not found:
+        raise NoResultsError(sweeps, root)
+    return found
 
 
 @dataclass(frozen=True)
@@ -225,9 +271,9 @@ def complete_runs(frame: pd.DataFrame, expected: pd.DataFrame, *, allow_missing:
     """
     missing = check_runs(frame, expected)
     if missing and not allow_missing:
-        raise MissingRunsError(missing, root)
+        raise MissingRunsError(missing, expected, root)
     if missing:
-        warnings.warn(str(MissingRunsError(missing, root)).split("\n(")[0], stacklevel=2)
+        warnings.warn(str(MissingRunsError(missing, expected, root)).split("\n(")[0], stacklevel=2)
     keys = expected[list(RUN_KEYS)].copy()
     keys["seed"] = keys["seed"].astype(int)
     keys = keys.drop_duplicates()
@@ -242,7 +288,7 @@ def complete_runs(frame: pd.DataFrame, expected: pd.DataFrame, *, allow_missing:
 
 def missing_lines(missing: Sequence[MissingRun], expected: pd.DataFrame) -> list[str]:
     """The missing runs in few lines: a sweep lacking every run is one line, otherwise one line per
-    (method, task, variant) with its seeds and reasons. For reports; errors list every run."""
+    (method, task, variant) with its seeds and reasons. For errors, warnings and reports."""
     lines = []
     by_sweep: dict[str, list[MissingRun]] = {}
     for m in missing:
@@ -258,7 +304,8 @@ def missing_lines(missing: Sequence[MissingRun], expected: pd.DataFrame) -> list
         for (method, task, variant), rs in groups.items():
             reasons = ", ".join(sorted({r.reason for r in rs}))
             seeds = ",".join(str(r.seed) for r in rs)
-            lines.append(f"{sweep}/{method}/{task}/{variant}/seed{{{seeds}}} ({reasons})")
+            seeds = seeds if len(rs) == 1 else f"{{{seeds}}}"
+            lines.append(f"{sweep}/{method}/{task}/{variant}/seed{seeds} ({reasons})")
     return lines
 
 

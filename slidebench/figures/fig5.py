@@ -28,6 +28,7 @@ from matplotlib.patches import Patch, Rectangle
 
 from slidebench.config import positive_int
 from slidebench.envs.objects import CATEGORY_RGBA
+from slidebench.figures import PROG
 from slidebench.record import RecordedEpisode, read_episodes
 from slidebench.record.replay import CAMERAS, SceneRestorer, render_episode
 
@@ -131,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
     """The `fig5` command of `python -m slidebench.figures`."""
     import argparse
 
-    p = argparse.ArgumentParser(prog="python -m slidebench.figures fig5",
+    p = argparse.ArgumentParser(prog=f"{PROG} {NAME}",
                                 description=__doc__.splitlines()[0])
     p.add_argument("run_dirs", nargs="+", type=Path, help="run directories (one row each)")
     p.add_argument("--out", type=Path, default=Path("paper"), help="output folder (default: paper/)")

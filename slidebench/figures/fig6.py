@@ -23,7 +23,7 @@ from slidebench.figures.plotting import (
     label_return_axes,
     method_label,
     palette,
-    parser,
+    parse,
     save,
     task_panels,
 )
@@ -88,7 +88,7 @@ def draw(frame: pd.DataFrame, oracle: pd.DataFrame | None, out: str | Path, *,
 
 def main(argv: list[str] | None = None) -> int:
     """`python -m slidebench.figures fig6 [--results R] [--out O] [--allow-missing]`."""
-    args = parser(__doc__.splitlines()[0]).parse_args(argv)
+    args = parse(NAME, __doc__.splitlines()[0], argv)
     frame = data.load_results(args.results)
     paths = draw(frame, data.read_oracle(args.results), args.out,
                  expected=data.expected_grid(COMPARISON, args.sweeps),

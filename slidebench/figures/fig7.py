@@ -5,11 +5,15 @@ diversity, without feasibility), the number of skills K (1, 4, 16, 64, 256) and 
 intra-skill entropy H̄ (1..5). Each bar is the mean over seeds of the run's final return (mean of
 its last `stats.LAST_K` evaluations), the error bar ±1 standard deviation over seeds, the dots the
 seeds; the dashed line is the scripted oracle on PushEnv-A. Reads the sweeps `ablation_terms`,
-`ablation_skills`, `ablation_entropy`. Output: paper/fig7.png and paper/fig7.pdf.
+`ablation_skills`, `ablation_entropy`; an ablation without results is left out (one line says
+which and how to make them), so one ablation's results draw its panel. Output: paper/fig7.png
+and paper/fig7.pdf.
 """
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +23,7 @@ from matplotlib.figure import Figure
 
 from slidebench.figures import data, stats
 from slidebench.figures.data import ABLATION_TASK, ABLATIONS
-from slidebench.figures.plotting import ORACLE_STYLE, palette, parser, save
+from slidebench.figures.plotting import ORACLE_STYLE, palette, parse, save
 
 NAME = "fig7"
 PANELS = {
@@ -45,19 +49,32 @@ def expected_grid(sweeps_dir: str | Path | None = None) -> pd.DataFrame:
     return pd.concat([data.expected_grid(s, sweeps_dir) for s in ABLATIONS], ignore_index=True)
 
 
+def skipped_line(absent: Sequence[str], root: str | Path | None = None) -> str:
+    """The one line naming the panels left out for lack of results, and how to make them."""
+    titles = ", ".join(PANELS[s][0] for s in absent)
+    return (f"{NAME}: skipped {len(absent)} of {len(PANELS)} panels ({titles}): "
+            f"{data.no_results(absent, root)}")
+
+
 def draw(frame: pd.DataFrame, oracle: pd.DataFrame | None, out: str | Path, *,
          expected: pd.DataFrame | None = None, allow_missing: bool = False,
-         root: str | Path | None = None, last_k: int = stats.LAST_K) -> list[Path]:
-    """Fig. 7 from the long results frame; returns the paths. Missing runs: as in fig6.draw."""
+         root: str | Path | None = None, last_k: int = stats.LAST_K,
+         panels: Sequence[str] | None = None) -> list[Path]:
+    """Fig. 7 from the long results frame; returns the paths. `panels`: the ablation sweeps drawn,
+    by default those with results (NoResultsError when none has). Missing runs of a drawn panel:
+    as in fig6.draw."""
+    panels = data.sweeps_with_results(frame, list(PANELS), root) if panels is None else list(panels)
     expected = expected_grid() if expected is None else expected
-    rows, missing = data.complete_runs(frame[frame["sweep"].isin(list(ABLATIONS))], expected,
+    expected = expected[expected["sweep"].isin(panels)]
+    rows, missing = data.complete_runs(frame[frame["sweep"].isin(panels)], expected,
                                        allow_missing=allow_missing, root=root)
     data.check_oracle_for("Fig. 7", oracle, allow_missing)
     final = stats.final_returns(rows, last_k)
     colour = palette()["slide"]
-    fig = Figure(figsize=(13.5, 3.6), layout="constrained")
-    axes = fig.subplots(1, len(PANELS), squeeze=False)[0]
-    for ax, (sweep, (title, xlabel)) in zip(axes, PANELS.items(), strict=True):
+    fig = Figure(figsize=(4.5 * len(panels), 3.6), layout="constrained")
+    axes = fig.subplots(1, len(panels), squeeze=False)[0]
+    for ax, sweep in zip(axes, panels, strict=True):
+        title, xlabel = PANELS[sweep]
         variants = list(dict.fromkeys(expected.loc[expected["sweep"] == sweep, "variant"]))
         sub = final[final["sweep"] == sweep]
         if not sub.empty:
@@ -97,9 +114,13 @@ def draw(frame: pd.DataFrame, oracle: pd.DataFrame | None, out: str | Path, *,
 
 def main(argv: list[str] | None = None) -> int:
     """`python -m slidebench.figures fig7 [--results R] [--out O] [--allow-missing]`."""
-    args = parser(__doc__.splitlines()[0]).parse_args(argv)
+    args = parse(NAME, __doc__.splitlines()[0], argv)
     frame = data.load_results(args.results)
+    panels = data.sweeps_with_results(frame, list(PANELS), args.results)
+    absent = [s for s in PANELS if s not in panels]
+    if absent:
+        print(skipped_line(absent, args.results), file=sys.stderr)
     paths = draw(frame, data.read_oracle(args.results), args.out, expected=expected_grid(args.sweeps),
-                 allow_missing=args.allow_missing, root=args.results)
+                 allow_missing=args.allow_missing, root=args.results, panels=panels)
     print("wrote " + ", ".join(map(str, paths)))
     return 0

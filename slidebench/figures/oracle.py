@@ -18,7 +18,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from slidebench.figures.data import ORACLE_FILE, TARGETS, env_fingerprint, oracle_is_stale
+from slidebench.figures import PROG
+from slidebench.figures.data import (
+    DEFAULT_RESULTS,
+    ORACLE_FILE,
+    TARGETS,
+    env_fingerprint,
+    oracle_is_stale,
+)
 
 EPISODES = 50
 ORACLE_COLUMNS = ("task", "episodes", "seed", "oracle_return", "oracle_std", "random_return", "random_std",
@@ -74,11 +81,13 @@ def main(argv: list[str] | None = None) -> int:
     """Compute (or refresh) results/oracle.csv."""
     import argparse
 
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--results", type=Path, default=Path("results"))
-    p.add_argument("--episodes", type=int, default=EPISODES)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--tasks", nargs="*", default=list(TARGETS))
+    p = argparse.ArgumentParser(prog=f"{PROG} oracle", description=__doc__.splitlines()[0])
+    p.add_argument("--results", type=Path, default=DEFAULT_RESULTS,
+                   help="results root that gets oracle.csv (default: results/)")
+    p.add_argument("--episodes", type=int, default=EPISODES,
+                   help="episodes per target and policy (default: %(default)s)")
+    p.add_argument("--seed", type=int, default=0, help="env and random-policy seed (default: 0)")
+    p.add_argument("--tasks", nargs="*", default=list(TARGETS), help="targets (default: all six)")
     p.add_argument("--if-stale", action="store_true",
                    help="only when results/oracle.csv is missing, lacks a task, or was computed from "
                         "other env code or task specs")

@@ -1,5 +1,9 @@
 """Shared plotting pieces: the command-line options every figure takes, one palette, PNG+PDF output.
 
+A figure command reading any results root but the default results/ writes beside those results
+unless `--out` says otherwise, so trying the figures on other results never overwrites the
+committed paper/.
+
 Figures are built on `matplotlib.figure.Figure` objects (never pyplot's global state), so drawing
 works headless and in tests without choosing a backend.
 """
@@ -17,8 +21,10 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter
 
-from slidebench.figures.data import METHOD_LABELS, METHODS
+from slidebench.figures import PROG
+from slidebench.figures.data import DEFAULT_RESULTS, METHOD_LABELS, METHODS, is_default_results
 
+PAPER = Path("paper")             # the committed figures, written from the default results/
 FORMATS = ("png", "pdf")
 DPI = 200
 ORACLE_STYLE: dict[str, Any] = {"color": "black", "linestyle": "--", "linewidth": 1.2}
@@ -75,14 +81,25 @@ def save(fig: Figure, out: str | Path, name: str, formats: Sequence[str] = FORMA
     return paths
 
 
-def parser(description: str) -> argparse.ArgumentParser:
-    """The options every figure command shares."""
-    p = argparse.ArgumentParser(description=description)
-    p.add_argument("--results", type=Path, default=Path("results"),
+def parser(command: str, description: str) -> argparse.ArgumentParser:
+    """The options every figure command shares, under the usage `python -m slidebench.figures
+    COMMAND`."""
+    p = argparse.ArgumentParser(prog=f"{PROG} {command}", description=description)
+    p.add_argument("--results", type=Path, default=DEFAULT_RESULTS,
                    help="results root (default: results/)")
-    p.add_argument("--out", type=Path, default=Path("paper"), help="output folder (default: paper/)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default: paper/ for the default results/, otherwise the "
+                        "results root itself)")
     p.add_argument("--sweeps", type=Path, default=Path("sweeps"),
                    help="sweep files that define the expected runs (default: sweeps/)")
     p.add_argument("--allow-missing", action="store_true",
                    help="draw missing or unfinished runs as missing (with a warning) instead of failing")
     return p
+
+
+def parse(command: str, description: str, argv: list[str] | None) -> argparse.Namespace:
+    """`argv` parsed by `parser`, with `--out` filled in: paper/ only for the default results/."""
+    args = parser(command, description).parse_args(argv)
+    if args.out is None:
+        args.out = PAPER if is_default_results(args.results) else args.results
+    return args

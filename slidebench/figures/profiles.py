@@ -16,7 +16,7 @@ from matplotlib.figure import Figure
 
 from slidebench.figures import data, stats, summary
 from slidebench.figures.data import COMPARISON
-from slidebench.figures.plotting import method_label, palette, parser, save
+from slidebench.figures.plotting import method_label, palette, parse, save
 
 NAME = "profile"
 
@@ -66,7 +66,7 @@ def draw(final: pd.DataFrame, out: str | Path, *, reps: int = 2000, seed: int = 
 
 def main(argv: list[str] | None = None) -> int:
     """`python -m slidebench.figures profile [--results R] [--out O] [--allow-missing]`."""
-    args = parser(__doc__.splitlines()[0]).parse_args(argv)
+    args = parse(NAME, __doc__.splitlines()[0], argv)
     frame = data.load_results(args.results)
     final, _missing = summary.final_scores(frame, data.require_oracle(args.results),
                                            data.expected_grid(COMPARISON, args.sweeps),

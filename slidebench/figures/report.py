@@ -52,7 +52,7 @@ import yaml
 
 from slidebench.figures import data, stats, summary
 from slidebench.figures.data import ABLATION_TASK, ABLATIONS, COMPARISON, TARGETS
-from slidebench.figures.plotting import method_label, parser
+from slidebench.figures.plotting import method_label, parse
 from slidebench.figures.stats import Interval
 
 COMPETITIVE_GAP = 0.25
@@ -562,7 +562,7 @@ def build(frame: pd.DataFrame, oracle: pd.DataFrame, root: str | Path, *,
 
 def main(argv: list[str] | None = None) -> int:
     """`python -m slidebench.figures report`: write paper/REPORT.md."""
-    args = parser(__doc__.splitlines()[0]).parse_args(argv)
+    args = parse("report", __doc__.splitlines()[0], argv)
     frame = data.load_results(args.results)
     text = build(frame, data.require_oracle(args.results), args.results, sweeps_dir=args.sweeps,
                  allow_missing=args.allow_missing)

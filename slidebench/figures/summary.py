@@ -15,7 +15,7 @@ import pandas as pd
 
 from slidebench.figures import data, stats
 from slidebench.figures.data import COMPARISON, MissingRun
-from slidebench.figures.plotting import method_label, parser
+from slidebench.figures.plotting import method_label, parse
 
 OURS = "slide"
 
@@ -75,7 +75,7 @@ def markdown(tables: dict[str, pd.DataFrame]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """`python -m slidebench.figures stats`: paper/stats.csv and the tables on stdout."""
-    args = parser(__doc__.splitlines()[0]).parse_args(argv)
+    args = parse("stats", __doc__.splitlines()[0], argv)
     frame = data.load_results(args.results)
     final, _missing = final_scores(frame, data.require_oracle(args.results),
                                    data.expected_grid(COMPARISON, args.sweeps),
