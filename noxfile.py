@@ -1,69 +1,93 @@
-"""Sessions: tests, smoke, lint, demo (and later: figures, reproduce-fig6/7, slurm).
+"""Sessions: tests, smoke, run, demo, lint, figures, reproduce-fig6/7, slurm.
 
-Every session installs the CPU wheel of torch first (`torch==2.13.0`): an unpinned torch would pull
-a multi-GB CUDA build.
+Every session runs in one shared environment, `.nox/shared` (torch alone is ~1.7 GB; a venv per
+session reinstalled it for each). It is built on first use and rebuilt only when pyproject.toml or
+the torch pin changes; the package is installed editable, so code changes need no reinstall. Torch
+is the CPU wheel (`torch==2.13.0`): an unpinned torch would pull a multi-GB CUDA build.
 """
+
+import hashlib
+import os
+import sys
+from pathlib import Path
 
 import nox
 
-nox.options.reuse_existing_virtualenvs = True
 nox.options.sessions = ["lint", "tests"]
 
 TORCH = "torch==2.13.0"
 FIGURES = ("python", "-m", "slidebench.figures")
 ENV = {"MUJOCO_GL": "egl", "OMP_NUM_THREADS": "1"}
+SHARED = Path(".nox") / "shared"
+STAMP = SHARED / "slidebench-installed"
+shared_session = nox.session(venv_backend="none")   # every session runs in SHARED (`install`)
 
 
-def install(session: nox.Session, extras: str = "dev") -> None:
-    session.install(TORCH)
-    session.install("-e", f".[{extras}]")
+def install(session: nox.Session) -> None:
+    """Build or refresh the shared environment, then put it first on the session's PATH."""
+    wanted = hashlib.sha256(Path("pyproject.toml").read_bytes() + TORCH.encode()).hexdigest()
+    python = SHARED / "bin" / "python"
+    if not (STAMP.is_file() and STAMP.read_text() == wanted and python.is_file()):
+        if not python.is_file():
+            session.run(sys.executable, "-m", "venv", str(SHARED), external=True)
+        session.run(str(python), "-m", "pip", "install", "--quiet", "--upgrade", "pip", external=True)
+        session.run(str(python), "-m", "pip", "install", "--quiet", TORCH, external=True)
+        session.run(str(python), "-m", "pip", "install", "--quiet", "-e", ".[dev]", external=True)
+        STAMP.write_text(wanted)
+    session.env.update(ENV, VIRTUAL_ENV=str(SHARED.resolve()),
+                       PATH=os.pathsep.join([str((SHARED / "bin").resolve()), os.environ["PATH"]]))
 
 
-@nox.session
+def shared_run(session: nox.Session, program: str, *args: str, **kwargs: object) -> None:
+    """`session.run` in the shared environment: its own programs first, then the system's."""
+    local = SHARED / "bin" / program
+    session.run(str(local) if local.is_file() else program, *args, external=True, **kwargs)
+
+
+@shared_session
 def tests(session: nox.Session) -> None:
     """The fast tier of the test suite: everything but the tests marked slow. `-- -m slow` runs
     the slow tier (end-to-end runs, sweeps, learning tests) in the same environment, `-- -m ""`
     everything; CI runs both tiers."""
     install(session)
-    session.run("pytest", "-q", "-m", "not slow", *session.posargs, env=ENV)
+    shared_run(session, "pytest", "-q", "-m", "not slow", *session.posargs)
 
 
-@nox.session
+@shared_session
 def smoke(session: nox.Session) -> None:
     """End-to-end check for CI: the demo, then one seed of the whole comparison sweep at
     scale=smoke (all six methods x six targets, 44 jobs, ~7 min on 2 cores), then Fig. 6 from it."""
     install(session)
-    session.run("python", "-m", "slidebench.demo", "--episodes", "2", env=ENV)
+    shared_run(session, "python", "-m", "slidebench.demo", "--episodes", "2")
     results = session.create_tmp() + "/smoke-results"
-    session.run("python", "-m", "slidebench.sweep", "sweeps/comparison.yaml", "scale=smoke",
-                "seeds=[0]", f"results_dir={results}", *session.posargs, env=ENV)
-    session.run(*FIGURES, "fig6", "--results", results, "--out", f"{results}/paper",
-                "--allow-missing", env=ENV)
+    shared_run(session, "python", "-m", "slidebench.sweep", "sweeps/comparison.yaml", "scale=smoke",
+               "seeds=[0]", f"results_dir={results}", *session.posargs)
+    shared_run(session, *FIGURES, "fig6", "--results", f"{results}/smoke", "--out",
+               f"{results}/paper", "--allow-missing")
 
 
-@nox.session
+@shared_session
 def run(session: nox.Session) -> None:
     """One run: SLIDE pre-training on PushEnv, then the target stage on PushEnv-A (scale=smoke by
     default; any `python -m slidebench.run` overrides after `--`)."""
     install(session)
-    args = session.posargs or ["method=slide", "task=PushEnv-A", "seed=0", "scale=smoke",
-                               "run_dir=results/runs/quickstart"]
-    session.run("python", "-m", "slidebench.run", *args, env=ENV)
+    args = session.posargs or ["method=slide", "task=PushEnv-A", "seed=0", "scale=smoke"]
+    shared_run(session, "python", "-m", "slidebench.run", *args)
 
 
-@nox.session
+@shared_session
 def demo(session: nox.Session) -> None:
     """Roll out the scripted oracle on every target task and print returns."""
     install(session)
-    session.run("python", "-m", "slidebench.demo", *session.posargs, env=ENV)
+    shared_run(session, "python", "-m", "slidebench.demo", *session.posargs)
 
 
-@nox.session
+@shared_session
 def lint(session: nox.Session) -> None:
     """ruff over everything, mypy over the package."""
     install(session)
-    session.run("ruff", "check", "slidebench", "tests", "noxfile.py")
-    session.run("mypy", "slidebench")
+    shared_run(session, "ruff", "check", "slidebench", "tests", "noxfile.py")
+    shared_run(session, "mypy", "slidebench")
 
 
 # --- Figures and reproductions (issue 7) -----------------------------------------------------
@@ -109,35 +133,38 @@ def _sweep_words(posargs: list[str]) -> list[str]:
     return [d for d in SWEEP_DEFAULTS if d.split("=", 1)[0] not in given] + list(posargs)
 
 
-def _results_dir(words: list[str]) -> str:
-    """The results root the sweep writes (its `results_dir=PATH` word, else results/)."""
-    found = [w.split("=", 1)[1] for w in words if w.startswith("results_dir=")]
-    return found[-1] if found else "results"
+def _word(words: list[str], key: str, default: str) -> str:
+    """The value of the last `key=VALUE` word (else `default`)."""
+    found = [w.split("=", 1)[1] for w in words if w.startswith(f"{key}=")]
+    return found[-1] if found else default
 
 
 def _reproduce(session: nox.Session, sweeps: tuple[str, ...], commands: tuple[str, ...]) -> None:
     """Plan (dry-run table and estimate), run (resuming what is there) and draw."""
     install(session)
     words = _sweep_words(session.posargs)
-    results = _results_dir(words)
+    root = _word(words, "results_dir", "results")    # the oracle table lives here, the runs in
+    results = f"{root}/{_word(words, 'scale', 'mini')}"  # the scale's folder beneath it
     for sweep in sweeps:
-        session.run("python", "-m", "slidebench.sweep", f"sweeps/{sweep}.yaml", *words, "--dry-run", env=ENV)
-        session.run("python", "-c", ESTIMATE, f"sweeps/{sweep}.yaml", *words, env=ENV)
+        shared_run(session, "python", "-m", "slidebench.sweep", f"sweeps/{sweep}.yaml", *words, "--dry-run")
+        shared_run(session, "python", "-c", ESTIMATE, f"sweeps/{sweep}.yaml", *words)
     for sweep in sweeps:
-        session.run("python", "-m", "slidebench.sweep", f"sweeps/{sweep}.yaml", *words, env=ENV)
-    session.run(*FIGURES, "oracle", "--if-stale", "--results", results, env=ENV)
+        shared_run(session, "python", "-m", "slidebench.sweep", f"sweeps/{sweep}.yaml", *words)
+    shared_run(session, *FIGURES, "oracle", "--if-stale", "--results", root)
     for command in commands:
-        session.run(*FIGURES, command, "--results", results, "--out", "paper", env=ENV)
+        shared_run(session, *FIGURES, command, "--results", results, "--out", "paper")
 
 
-@nox.session
+@shared_session
 def figures(session: nox.Session) -> None:
-    """Redraw every figure, the statistics and paper/REPORT.md from the results already there."""
+    """Redraw every figure, the statistics and paper/REPORT.md from the committed results
+    (results/mini; `-- --results results/paper` for another scale's)."""
     install(session)
-    session.run(*FIGURES, "all", "--results", "results", "--out", "paper", *session.posargs, env=ENV)
+    shared_run(session, *FIGURES, "all", "--results", "results/mini", "--out", "paper",
+               *session.posargs)
 
 
-@nox.session(name="reproduce-fig6")
+@nox.session(venv_backend="none", name="reproduce-fig6")
 def reproduce_fig6(session: nox.Session) -> None:
     """Run sweeps/comparison.yaml, then draw Fig. 6 and the profile (`-- scale=paper launcher=slurm`).
 
@@ -145,7 +172,7 @@ def reproduce_fig6(session: nox.Session) -> None:
     _reproduce(session, FIG6_SWEEPS, ("fig6", "profile"))
 
 
-@nox.session(name="reproduce-fig7")
+@nox.session(venv_backend="none", name="reproduce-fig7")
 def reproduce_fig7(session: nox.Session) -> None:
     """The three ablation sweeps (defaults as reproduce-fig6), then Fig. 7."""
     _reproduce(session, FIG7_SWEEPS, ("fig7",))
@@ -156,14 +183,14 @@ def reproduce_fig7(session: nox.Session) -> None:
 SLURM_DIR = "/tmp/slidebench-slurm"
 
 
-@nox.session
+@shared_session
 def slurm(session: nox.Session) -> None:
     """Stand up a single-node Slurm (needs root and apt), run a smoke sweep and a preempted,
     requeued run through it, check the results, stop the daemons it started."""
     install(session)
     env = {**ENV, "SLURM_DIR": SLURM_DIR, "SLURM_CONF": f"{SLURM_DIR}/slurm.conf", "SLIDEBENCH_SLURM": "1"}
-    session.run("bash", ".ci/slurm_up.sh", env=env, external=True)
+    shared_run(session, "bash", ".ci/slurm_up.sh", env=env)
     try:
-        session.run("pytest", "-q", "tests/test_sweep.py", "-k", "slurm", *session.posargs, env=env)
+        shared_run(session, "pytest", "-q", "tests/test_sweep.py", "-k", "slurm", *session.posargs, env=env)
     finally:
-        session.run("bash", ".ci/slurm_down.sh", env=env, external=True)
+        shared_run(session, "bash", ".ci/slurm_down.sh", env=env)

@@ -1,6 +1,7 @@
 """Sweep results on disk -> pandas, and the small run-directory helpers the sweep runner shares.
 
-Layout (written by `python -m slidebench.sweep`):
+Layout (written by `python -m slidebench.sweep`; a sweep at scale S with `results_dir=R` writes
+under root = R/S, e.g. results/mini, so that one sweep's runs at two scales never meet):
 
     <root>/<sweep>/<method>/<task>/<variant>/seed<k>/     one run (the contract of slidebench/run.py)
     <root>/<sweep>/<method>/<family>/<variant>/seed<k>/   a shared pre-training job (no eval rows)
@@ -42,8 +43,9 @@ class RunKey:
     seed: int
 
 
-NOT_IDENTITY = ("run_dir", "results_dir", "pretrained", "progress")
-"""Config keys that say where a run lives or how it reports, not what it computes."""
+NOT_IDENTITY = ("run_dir", "results_dir", "scale", "pretrained", "progress")
+"""Config keys that say where a run lives or how it reports, not what it computes (`scale` names
+the profile whose budget the run has: the budget itself is part of the identity)."""
 NOT_IDENTITY_PREFIX = "record"
 
 
@@ -140,8 +142,9 @@ def run_dirs(root: str | Path) -> list[tuple[RunKey, Path]]:
                                            item[0].variant, item[0].seed))
 
 
-def load(root: str | Path = "results", sweep: str | None = None) -> pd.DataFrame:
-    """All evaluations under a results root, long form: one row per (run, evaluation).
+def load(root: str | Path, sweep: str | None = None) -> pd.DataFrame:
+    """All evaluations under a results root (one scale's folder), long form: one row per (run,
+    evaluation).
 
     Columns: `RESULT_COLUMNS` (sweep, method, task, variant, seed, iteration, average_return,
     std_return, episodes, status). `status` is the run's (see `status`): filter on "complete" for

@@ -48,14 +48,16 @@ from slidebench.envs.spec import targets
 from slidebench.envs.tabletop import EPISODE_STEPS
 from slidebench.loop import Budget, Loop
 from slidebench.methods.protocol import EnvInfo, Method
+from slidebench.methods.schema import config_of, configure
 from slidebench.record import Recorder, check_record_config, recorder_from_config
 from slidebench.sac import compile_fallbacks
 
 EVAL_COLUMNS = ("iteration", "average_return", "std_return", "episodes")
 CONF = Path(__file__).resolve().parent / "conf"
-TOP_LEVEL = {"method", "budget", "task", "seed", "device", "compile", "threads", "run_dir", "results_dir",
-             "pretrained", "pretrain_only", "progress", "record", "record_pretrain_every",
-             "record_eval_episodes"}
+TOP_LEVEL = {"method", "budget", "scale", "task", "seed", "device", "compile", "threads", "run_dir",
+             "results_dir", "pretrained", "pretrain_only", "progress", "record",
+             "record_pretrain_every", "record_eval_episodes"}
+_FOLDER = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
 
 
 def atomic_write(path: Path, data: bytes | Callable[[BinaryIO], object]) -> None:
@@ -103,6 +105,7 @@ def validate(cfg: Mapping[str, Any]) -> tuple[Budget, Path]:
         raise ValueError(f"budget.eval_every: got {budget.eval_every}, expected at least "
                          f"{EPISODE_STEPS} (one episode; evaluations run between episodes)")
     constructor = methods.get(cfg["method"]["name"])
+    configure(config_of(constructor), cfg["method"], cfg["device"])  # every method.* key checked
     if cfg["pretrained"] is not None and not Path(cfg["pretrained"]).is_file():
         raise ValueError(f"pretrained: no file at {cfg['pretrained']!r}")
     pretrain_only = cfg.get("pretrain_only", False)
@@ -115,13 +118,16 @@ def validate(cfg: Mapping[str, Any]) -> tuple[Budget, Path]:
     if pretrain_only and not (pretrains and budget.pretrain_iters > 0 and cfg["pretrained"] is None):
         raise ValueError(f"pretrain_only: method {cfg['method']['name']!r} has no pre-training stage "
                          "here (it needs pretrains, budget.pretrain_iters > 0 and no pretrained)")
+    if not isinstance(cfg["scale"], str) or not _FOLDER.match(cfg["scale"]):
+        raise ValueError(f"scale: got {cfg['scale']!r}, expected a profile name (a folder name: "
+                         "letters, digits, _ . -), as slidebench/conf/scale/*.yaml set it")
     for key in ("results_dir", "run_dir"):
         blocked = _file_on_path(cfg[key])
         if blocked is not None:
             raise ValueError(f"{key}: got {cfg[key]!r}, expected a directory path, but {blocked} "
                              "is a file")
-    run_dir = Path(cfg["run_dir"] or Path(cfg["results_dir"]) / "runs" / cfg["method"]["name"]
-                   / cfg["task"] / f"seed{cfg['seed']}")
+    run_dir = Path(cfg["run_dir"] or Path(cfg["results_dir"]) / cfg["scale"] / "runs"
+                   / cfg["method"]["name"] / cfg["task"] / f"seed{cfg['seed']}")
     return budget, run_dir
 
 

@@ -164,8 +164,9 @@ def test_fig7_draws_the_ablations_that_have_results(tmp_path: Path, oracle: pd.D
         "fig7: error: no results of ablation_terms, ablation_skills, ablation_entropy in ")
     assert cli.run("fig7", ["--results", str(tmp_path / "none")], skip_empty=True) == 0     # in `all`
     assert capsys.readouterr().err.startswith("fig7: skipped: no results of")
-    assert plotting.parse("fig7", "", []).out == plotting.PAPER                  # the default results/
-    assert plotting.parse("fig7", "", ["--results", "./results/"]).out == plotting.PAPER
+    assert plotting.parse("fig7", "", []).out == plotting.PAPER                  # the default results/mini
+    assert plotting.parse("fig7", "", ["--results", "./results/mini/"]).out == plotting.PAPER
+    assert plotting.parse("fig7", "", ["--results", "results/paper"]).out == Path("results/paper")
     assert plotting.parse("fig7", "", ["--results", "mine"]).out == Path("mine")
 
 

@@ -16,6 +16,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +29,7 @@ from hydra.core.config_store import ConfigStore
 
 from slidebench import methods, results
 from slidebench.methods.protocol import EnvInfo, Episode, Phase
+from slidebench.methods.schema import MethodConfig
 from slidebench.sweep import launch, load_sweep
 from slidebench.sweep.__main__ import main, prepare
 from slidebench.sweep.spec import SweepError, sweeps_dir
@@ -39,8 +41,18 @@ TINY = ["budget.pretrain_iters=20", "budget.target_iters=20", "budget.eval_every
         "budget.eval_episodes=1", "budget.checkpoint_every=20"]
 
 
+@dataclass(frozen=True)
+class ExampleConfig(MethodConfig):
+    """The example methods' keys (their config nodes below)."""
+
+    scale_actions: float = 1.0
+    fail: bool = False
+
+
 class ExampleFlat(ExampleRandom):
     """No pre-training: uniform random actions (the README's example), scaled, optionally failing."""
+
+    config = ExampleConfig
 
     def __init__(self, info: EnvInfo, cfg: Mapping[str, Any], seed: int, device: str = "cpu"):
         if cfg.get("scale_actions", 1.0) <= 0:
@@ -286,7 +298,7 @@ def test_debug_sweep_layout_reuse_load_and_skip(tmp_path: Path, capsys: pytest.C
     path = write_sweep(tmp_path, seeds=[0, 1])
     out = tmp_path / "out"
     assert main([str(path), f"results_dir={out}"]) == 0
-    root = out / "mini"
+    root = out / "smoke" / "mini"
     for seed in (0, 1):
         for family, task in (("PushEnv", "PushEnv-A"), ("TidyEnv", "TidyEnv-B")):
             pre = root / "example-skills" / family / "default" / f"seed{seed}"
@@ -299,18 +311,18 @@ def test_debug_sweep_layout_reuse_load_and_skip(tmp_path: Path, capsys: pytest.C
             assert phases == {"target"}                     # it did not pre-train again
             flat = root / "example-flat" / task / "default" / f"seed{seed}"
             assert results.status(flat) == "complete"
-    frame = results.load(out)
+    frame = results.load(out / "smoke")
     assert list(frame.columns) == list(results.RESULT_COLUMNS)
     assert len(frame) == 2 * 2 * 2 * 2                      # methods x tasks x seeds x evaluations
     assert set(frame.status) == {"complete"} and set(frame.iteration) == {0, 20}
     assert set(frame.variant) == {"default"} and set(frame.sweep) == {"mini"}
     for _, group in frame.groupby(["method", "task", "seed"]):
         assert list(group.iteration) == [0, 20]
-    before = {p: (p / "eval.csv").stat().st_mtime_ns for _, p in results.run_dirs(out)}
+    before = {p: (p / "eval.csv").stat().st_mtime_ns for _, p in results.run_dirs(out / "smoke")}
     capsys.readouterr()
     assert main([str(path), f"results_dir={out}"]) == 0
     assert "12 of 12 jobs already complete: skipped" in capsys.readouterr().out
-    assert before == {p: (p / "eval.csv").stat().st_mtime_ns for _, p in results.run_dirs(out)}
+    assert before == {p: (p / "eval.csv").stat().st_mtime_ns for _, p in results.run_dirs(out / "smoke")}
     assert main([str(path), f"results_dir={out}", "--dry-run"]) == 0
     assert "12 jobs: 12 complete" in capsys.readouterr().out
     # results/ in git keeps a pre-training job's status.json but not its skills.pt: while every
@@ -339,11 +351,11 @@ def test_failed_runs_are_reported_and_the_rest_finish(tmp_path: Path,
     assert main([str(path), f"results_dir={out}"]) == 1
     text = capsys.readouterr().out
     assert "RuntimeError: example failure on purpose" in text
-    status = results.runs(out).set_index(["method", "task", "variant"]).status
+    status = results.runs(out / "smoke").set_index(["method", "task", "variant"]).status
     assert (status.xs("ok", level="variant") == "complete").all()
     broken = status.xs("broken", level="variant")
     assert (broken.drop(index=["PushEnv", "TidyEnv"], level="task", errors="ignore") == "failed").all()
-    assert "example failure on purpose" in results.runs(out).error.dropna().iloc[0]
+    assert "example failure on purpose" in results.runs(out / "smoke").error.dropna().iloc[0]
     assert "4/6 jobs complete, 2 failed" in text
     assert "log: above (in-process)" in text
 
@@ -416,23 +428,23 @@ def test_kill_9_then_rerun_matches_an_uninterrupted_sweep(tmp_path: Path, launch
     reference = tmp_path / "reference"
     assert main([str(path), f"results_dir={reference}", "launcher=debug"]) == 0
     out, log = tmp_path / "out", tmp_path / "sweep.log"
-    _kill_midway(_sweep_process(path, out, launcher, log), out, complete=1, log=log)
+    _kill_midway(_sweep_process(path, out, launcher, log), out / "smoke", complete=1, log=log)
     again = _sweep_process(path, out, launcher, log)
     assert again.wait(timeout=300) == 0, log.read_text()
-    assert curves(out) == curves(reference)
-    frame = results.load(out)
+    assert curves(out / "smoke") == curves(reference / "smoke")
+    frame = results.load(out / "smoke")
     assert not frame.duplicated(["method", "task", "variant", "seed", "iteration"]).any()
     assert (frame.groupby(["method", "task", "seed"]).size() == 6).all()
     assert set(frame.status) == {"complete"}
     if launcher == "local":
-        assert len(list((out / "mini" / ".submitit").glob("*/*_log.out"))) >= 3
+        assert len(list((out / "smoke" / "mini" / ".submitit").glob("*/*_log.out"))) >= 3
 
 
 def test_a_run_held_by_another_process_is_waited_for(tmp_path: Path,
                                                       capsys: pytest.CaptureFixture) -> None:
     """A run directory locked by a live process (a killed sweep's job) is not written twice."""
     path = write_sweep(tmp_path, methods=["example-flat"], tasks=["PushEnv-A"])
-    run_dir = tmp_path / "out" / "mini" / "example-flat" / "PushEnv-A" / "default" / "seed0"
+    run_dir = tmp_path / "out" / "smoke" / "mini" / "example-flat" / "PushEnv-A" / "default" / "seed0"
     holder = subprocess.Popen(       # holds the run directory's lock (a flock) for 3 s
         [sys.executable, "-c", "import fcntl, os, sys, time\n"
          "os.makedirs(sys.argv[1], exist_ok=True)\n"
@@ -458,19 +470,19 @@ def test_slide_ablation_sweep_from_the_command_line(tmp_path: Path) -> None:
          "scale=smoke", "launcher=debug", "variants=[K1,K4]", "seeds=[0]",
          f"results_dir={tmp_path}", *tiny], capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
-    frame = results.load(tmp_path)
+    frame = results.load(tmp_path / "smoke")
     assert set(frame.variant) == {"K1", "K4"} and set(frame.status) == {"complete"}
     assert np.isfinite(frame.average_return).all()
     for variant, k in (("K1", 1), ("K4", 4)):
-        cfg = yaml.safe_load((tmp_path / "ablation_skills" / "slide" / "PushEnv-A" / variant / "seed0"
-                              / "config.yaml").read_text())
+        run_dir = tmp_path / "smoke" / "ablation_skills" / "slide" / "PushEnv-A" / variant / "seed0"
+        cfg = yaml.safe_load((run_dir / "config.yaml").read_text())
         assert cfg["method"]["n_skills"] == k
 
 
 def test_results_frame_is_what_the_figures_read(tmp_path: Path) -> None:
     path = write_sweep(tmp_path, methods=["example-flat"], tasks=["PushEnv-A"])
     assert main([str(path), f"results_dir={tmp_path / 'out'}"]) == 0
-    frame = results.load(tmp_path / "out")
+    frame = results.load(tmp_path / "out" / "smoke")
     assert frame.dtypes["seed"] == np.int64 and frame.dtypes["iteration"] == np.int64
     assert pd.api.types.is_float_dtype(frame.average_return)
 
@@ -488,11 +500,11 @@ def test_slurm_smoke_sweep(tmp_path: Path) -> None:
          "scale=smoke", "launcher=slurm", "variants=[K4,K16]", "seeds=[0]", "slurm.mem_gb=1",
          f"results_dir={tmp_path}"], capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, result.stdout[-3000:] + result.stderr[-3000:]
-    runs = results.runs(tmp_path)
+    runs = results.runs(tmp_path / "smoke")
     assert len(runs) == 4 and set(runs.status) == {"complete"}     # 2 pre-training jobs, 2 runs
-    frame = results.load(tmp_path)
+    frame = results.load(tmp_path / "smoke")
     assert set(frame.variant) == {"K4", "K16"} and np.isfinite(frame.average_return).all()
-    logs = list((tmp_path / "ablation_skills" / ".submitit").glob("*/*_log.out"))
+    logs = list((tmp_path / "smoke" / "ablation_skills" / ".submitit").glob("*/*_log.out"))
     assert len(logs) == 4
     accounting = subprocess.run(["sacct", "-n", "-X", "-o", "JobName%40,State", "-S", "now-1hours"],
                                 capture_output=True, text=True, check=True).stdout
@@ -517,7 +529,7 @@ def test_slurm_preempted_run_is_requeued_and_resumes_exactly(tmp_path: Path,
     assert Path(job.result()) == plan[0].path
     log = job.stdout() or ""
     assert "preempted" in log and "Requeued" in (job.stderr() or "") + log
-    reference = tmp_path / "reference" / "mini" / "example-flat" / "PushEnv-A" / "default" / "seed0"
+    reference = tmp_path / "reference" / "smoke" / "mini" / "example-flat" / "PushEnv-A" / "default" / "seed0"
     assert (plan[0].path / "eval.csv").read_text() == (reference / "eval.csv").read_text()
 
 

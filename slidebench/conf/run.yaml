@@ -11,7 +11,7 @@ seed: 0
 device: cpu              # cpu | cuda
 compile: null           # torch.compile every learner update (true/false for all; null: each section's own)
 threads: 1               # torch threads; one per run is fastest at these network sizes
-run_dir: null            # default: ${results_dir}/runs/<method>/<task>/seed<seed>
+run_dir: null            # default: ${results_dir}/<scale>/runs/<method>/<task>/seed<seed>
 results_dir: results
 pretrained: null         # path to a skills.pt from an earlier run: skip pre-training
 pretrain_only: false     # stop after pre-training (writes skills.pt): a sweep's shared pre-training job

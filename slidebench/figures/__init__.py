@@ -1,4 +1,4 @@
-"""The paper's figures, statistics and reproduction report, from results/ only (never trains).
+"""The paper's figures, statistics and reproduction report, from results only (never trains).
 
 `python -m slidebench.figures COMMAND [options]` (`--help` lists the commands, `COMMAND --help`
 each one's options). Modules:

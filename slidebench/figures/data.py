@@ -1,9 +1,10 @@
 """The data the figures read: the results contract, the expected run grid, the oracle table, compute.
 
-Everything here reads `results/` (never trains, never imports `slidebench.methods`). The one data
-shape is the long DataFrame of `slidebench.results.load(root)`: columns `COLUMNS`, one row per
-evaluation point of one run, a run being identified by `RUN_KEYS`. Runs live in
-`results/<sweep>/<method>/<task>/<variant>/seed<k>/` (eval.csv, status.json, config.yaml).
+Everything here reads a results root, one scale's folder such as results/mini (never trains, never
+imports `slidebench.methods`). The one data shape is the long DataFrame of
+`slidebench.results.load(root)`: columns `COLUMNS`, one row per evaluation point of one run, a run
+being identified by `RUN_KEYS`. Runs live in `<root>/<sweep>/<method>/<task>/<variant>/seed<k>/`
+(eval.csv, status.json, config.yaml).
 
 A run that the expected grid names but the results lack (or hold unfinished) is never silently
 dropped: `check_runs` names it, and `complete_runs` raises `MissingRunsError` naming them in a few
@@ -46,11 +47,11 @@ ABLATIONS: dict[str, tuple[str, ...]] = {
 SWEEPS = (COMPARISON, *ABLATIONS)
 DEFAULT_VARIANT = "default"
 ORACLE_FILE = "oracle.csv"
-DEFAULT_RESULTS = Path("results")     # the figures' default results root
+DEFAULT_RESULTS = Path("results/mini")   # the figures' default: the committed runs' scale folder
 
 
 def is_default_results(root: str | Path) -> bool:
-    """`root` is the default results/ (relative to the working directory, however it is spelled)."""
+    """`root` is the default results/mini (relative to the working directory, however spelled)."""
     return Path(root).resolve() == DEFAULT_RESULTS.resolve()
 
 
@@ -339,11 +340,23 @@ def oracle_is_stale(table: pd.DataFrame) -> bool:
     return bool((table["fingerprint"].astype(str) != env_fingerprint()).any())
 
 
+def oracle_path(root: str | Path) -> Path:
+    """Where a results root's oracle table is: root/oracle.csv, or else the nearest one above it.
+    A scale's folder (results/mini) shares the table of its results tree (results/oracle.csv): the
+    oracle is a property of the tasks, not of a budget. Without any: root/oracle.csv."""
+    root = Path(root)
+    for folder in (root, *root.resolve().parents):
+        if (folder / ORACLE_FILE).is_file():
+            return folder / ORACLE_FILE
+    return root / ORACLE_FILE
+
+
 def read_oracle(root: str | Path) -> pd.DataFrame | None:
-    """results/oracle.csv (task, episodes, seed, oracle_return, oracle_std, random_return, random_std,
-    fingerprint) indexed by task, or None when it has not been computed (`python -m
-    slidebench.figures oracle`). Warns when it was computed from other env code or specs."""
-    path = Path(root) / ORACLE_FILE
+    """The oracle table of `root` (`oracle_path`: task, episodes, seed, oracle_return, oracle_std,
+    random_return, random_std, fingerprint) indexed by task, or None when it has not been computed
+    (`python -m slidebench.figures oracle`). Warns when it was computed from other env code or
+    specs."""
+    path = oracle_path(root)
     if not path.is_file():
         return None
     table = pd.read_csv(path, dtype={"fingerprint": str}).set_index("task")
@@ -358,7 +371,7 @@ def require_oracle(root: str | Path) -> pd.DataFrame:
     """The oracle table, or a clear error saying how to compute it."""
     table = read_oracle(root)
     if table is None:
-        raise FileNotFoundError(f"{Path(root) / ORACLE_FILE} is missing: compute it with "
+        raise FileNotFoundError(f"{oracle_path(root)} is missing: compute it with "
                                 f"`python -m slidebench.figures oracle --results {root}`")
     return table
 

@@ -1,6 +1,7 @@
 """Fig. 5 of the paper: example generated tasks and learned skills, from a run's MCAP recordings.
 
-`python -m slidebench.figures fig5 RUN_DIR [RUN_DIR ...] [--out paper/] [--skills 4]`
+`python -m slidebench.figures fig5 RUN_DIR [RUN_DIR ...] [--out DIR] [--skills 4]` (DIR: the first
+RUN_DIR unless given, so the committed paper/fig5.png is replaced only when asked)
 
 Paper (Fig. 5 caption): "two sampled trajectories associated with the same skill index in each
 grey block. Each column shows the initialization of the generated task (the top tile) and the
@@ -114,7 +115,7 @@ def draw(rows: Sequence[tuple[str, list[tuple[int, list[RecordedEpisode]]]]], ou
     return path
 
 
-def build(run_dirs: Sequence[str | Path], out: str | Path = "paper", n_skills: int = 4,
+def build(run_dirs: Sequence[str | Path], out: str | Path, n_skills: int = 4,
           tile: int = 160, camera: str = "overview") -> Path:
     """Fig. 5 from the recordings of one or more run directories (one row each)."""
     rows = []
@@ -135,11 +136,12 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog=f"{PROG} {NAME}",
                                 description=__doc__.splitlines()[0])
     p.add_argument("run_dirs", nargs="+", type=Path, help="run directories (one row each)")
-    p.add_argument("--out", type=Path, default=Path("paper"), help="output folder (default: paper/)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default: the first RUN_DIR; --out paper for the committed figure)")
     p.add_argument("--skills", type=positive_int, default=4, help="skills (grey blocks) per run")
     p.add_argument("--tile", type=positive_int, default=160, help="tile size in pixels")
     p.add_argument("--camera", default="overview", choices=CAMERAS)
     args = p.parse_args(argv)
-    path = build(args.run_dirs, args.out, args.skills, args.tile, args.camera)
+    path = build(args.run_dirs, args.out or args.run_dirs[0], args.skills, args.tile, args.camera)
     print(f"wrote {path}")
     return 0

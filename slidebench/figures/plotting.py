@@ -24,7 +24,7 @@ from matplotlib.ticker import FuncFormatter
 from slidebench.figures import PROG
 from slidebench.figures.data import DEFAULT_RESULTS, METHOD_LABELS, METHODS, is_default_results
 
-PAPER = Path("paper")             # the committed figures, written from the default results/
+PAPER = Path("paper")             # the committed figures, written from the default results/mini
 FORMATS = ("png", "pdf")
 DPI = 200
 ORACLE_STYLE: dict[str, Any] = {"color": "black", "linestyle": "--", "linewidth": 1.2}
@@ -86,10 +86,11 @@ def parser(command: str, description: str) -> argparse.ArgumentParser:
     COMMAND`."""
     p = argparse.ArgumentParser(prog=f"{PROG} {command}", description=description)
     p.add_argument("--results", type=Path, default=DEFAULT_RESULTS,
-                   help="results root (default: results/)")
+                   help="results root: one scale's folder (default: results/mini, the committed "
+                        "runs; results/paper for the paper-budget ones)")
     p.add_argument("--out", type=Path, default=None,
-                   help="output folder (default: paper/ for the default results/, otherwise the "
-                        "results root itself)")
+                   help="output folder (default: paper/ for the default results/mini, otherwise "
+                        "the results root itself)")
     p.add_argument("--sweeps", type=Path, default=Path("sweeps"),
                    help="sweep files that define the expected runs (default: sweeps/)")
     p.add_argument("--allow-missing", action="store_true",
@@ -98,7 +99,7 @@ def parser(command: str, description: str) -> argparse.ArgumentParser:
 
 
 def parse(command: str, description: str, argv: list[str] | None) -> argparse.Namespace:
-    """`argv` parsed by `parser`, with `--out` filled in: paper/ only for the default results/."""
+    """`argv` parsed by `parser`, with `--out` filled in: paper/ only for the default results/mini."""
     args = parser(command, description).parse_args(argv)
     if args.out is None:
         args.out = PAPER if is_default_results(args.results) else args.results

@@ -25,7 +25,9 @@ No axes means one variant, "default". Command-line words are `key=value`: the sw
 (methods, tasks, seeds, variants, scale, launcher, results_dir, local.*, slurm.*, YAML values such
 as `seeds=[0]`), and any other key is a run-config override for every run, applied last
 (`budget.target_iters=1000`). The results land in
-`<results_dir>/<sweep file name>/<method>/<task>/<variant>/seed<k>/` (see slidebench/results.py).
+`<results_dir>/<scale>/<sweep file name>/<method>/<task>/<variant>/seed<k>/` (see
+slidebench/results.py): each scale has its own folder, so a sweep file's runs at two scales never
+share a run directory.
 """
 
 from slidebench.sweep.launch import RunJob, Task, execute

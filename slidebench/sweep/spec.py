@@ -95,8 +95,9 @@ class Sweep:
 
     @property
     def root(self) -> Path:
-        """This sweep's results folder, results_dir/<name>."""
-        return self.results_dir / self.name
+        """This sweep's results folder, results_dir/<scale>/<name>: runs of one sweep at two
+        scales never share a directory (each scale's runs are complete or resume on their own)."""
+        return self.results_dir / self.scale / self.name
 
 
 def sweeps_dir() -> Path:

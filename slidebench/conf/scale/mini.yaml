@@ -1,4 +1,5 @@
 # @package _global_
+scale: mini                 # this profile's name: results of a sweep land in <results_dir>/mini/
 # A laptop-sized reproduction, sized so that sweeps/comparison.yaml (220 jobs) finishes in about
 # two hours on 2 cores (README, "Methods and their cost", has the measured wall-clock time).
 budget: {pretrain_iters: 5000, target_iters: 5000, eval_every: 1000, eval_episodes: 10, checkpoint_every: 1000}

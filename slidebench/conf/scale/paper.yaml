@@ -1,4 +1,5 @@
 # @package _global_
+scale: paper                # this profile's name: results of a sweep land in <results_dir>/paper/
 # The paper's protocol ("Quantitative Results in Target Tasks"): 500K pre-training iterations,
 # 800k target iterations, 50 evaluation episodes every 10k iterations.
 budget: {pretrain_iters: 500000, target_iters: 800000, eval_every: 10000, eval_episodes: 50, checkpoint_every: 10000}

@@ -1,4 +1,5 @@
 # @package _global_
+scale: smoke                # this profile's name: results of a sweep land in <results_dir>/smoke/
 # Seconds, for CI: proves the pipeline runs end to end, not that anything is learned.
 budget: {pretrain_iters: 200, target_iters: 200, eval_every: 100, eval_episodes: 2, checkpoint_every: 100}
 method:
