@@ -36,6 +36,9 @@ COMMANDS: dict[str, Command] = {
     "curves": Command("slidebench.figures.curves", "curves RESULTS_DIR: any results' learning "
                                                    "curves, one panel per task, one line per "
                                                    "method and variant"),
+    "pretraining": Command("slidebench.figures.pretraining", "pretraining RUN_DIR...: what a "
+                                                             "SLIDE pre-training run learned "
+                                                             "(generator, q, skills)"),
     "profile": Command("slidebench.figures.profiles", "performance profile and IQM/mean CIs"),
     "stats": Command("slidebench.figures.summary", "aggregate statistics -> paper/stats.csv"),
     "report": Command("slidebench.figures.report", "paper/REPORT.md: verdicts on the paper's claims"),
