@@ -29,8 +29,8 @@ def install(session: nox.Session) -> None:
     python = SHARED / "bin" / "python"
     if not (STAMP.is_file() and STAMP.read_text() == wanted and python.is_file()):
         if not python.is_file():
-            session.run(sys.executable, "-m", "venv", str(SHARED), external=True)
-        session.run(str(python), "-m", "pip", "install", "--quiet", "--upgrade", "pip", external=True)
+            # virtualenv comes with nox, and unlike the venv module needs no ensurepip from the OS
+            session.run(sys.executable, "-m", "virtualenv", "--quiet", str(SHARED), external=True)
         session.run(str(python), "-m", "pip", "install", "--quiet", TORCH, external=True)
         session.run(str(python), "-m", "pip", "install", "--quiet", "-e", ".[dev]", external=True)
         STAMP.write_text(wanted)
