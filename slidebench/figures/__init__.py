@@ -9,6 +9,8 @@ each one's options). Modules:
                stratified bootstrap CIs, performance profiles
 - fig5.py, fig6.py, fig7.py, curves.py, profiles.py   the figures (PNG + PDF), plotting.py
                their shared pieces; summary.py the `stats` tables
+- pretraining.py  what a SLIDE pre-training run learned: generator, discriminator, skills' alpha
+               over iterations, and the final generator's per-skill distributions (+ JSON)
 - report.py    paper/REPORT.md with a verdict per claim from explicit, tested rules
 - oracle.py    results/oracle.csv: the scripted oracle's return per target (a rollout)
 
