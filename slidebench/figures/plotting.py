@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import argparse
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -98,9 +98,14 @@ def parser(command: str, description: str) -> argparse.ArgumentParser:
     return p
 
 
-def parse(command: str, description: str, argv: list[str] | None) -> argparse.Namespace:
-    """`argv` parsed by `parser`, with `--out` filled in: paper/ only for the default results/mini."""
-    args = parser(command, description).parse_args(argv)
+def parse(command: str, description: str, argv: list[str] | None,
+          extend: Callable[[argparse.ArgumentParser], object] | None = None) -> argparse.Namespace:
+    """`argv` parsed by `parser` (plus a command's own options, `extend`), with `--out` filled
+    in: paper/ only for the default results/mini."""
+    p = parser(command, description)
+    if extend is not None:
+        extend(p)
+    args = p.parse_args(argv)
     if args.out is None:
         args.out = PAPER if is_default_results(args.results) else args.results
     return args

@@ -1,0 +1,177 @@
+"""The paper-budget spot check (issue 15) as a section of paper/REPORT.md, from its runs only.
+
+One seed of SLIDE and the baselines at `scale=paper` (sweeps/spotcheck.yaml, results in
+results/paper/spotcheck): which runs exist and how far each got, the compute they used, what SLIDE's
+pre-training learned (the numbers of `python -m slidebench.figures pretraining`), and the paper's
+qualitative claims on the target tasks stated against that one seed. One seed gives directions, not
+tests: every comparison says so, and a claim whose runs are not complete says "not run yet".
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+import yaml
+
+from slidebench import results
+from slidebench.figures import pretraining, stats
+
+FOLDER = Path("results/paper/spotcheck")
+COMPETITIVE_GAP = 0.25     # as report.py's claim 2: SAC within 0.25 of the oracle's return of SLIDE
+MULTI_MODE, SINGLE_MODE = "PushEnv-A", "PushEnv-B"
+BASELINES = ("sac", "hrl", "uniform")
+
+
+def _last_iteration(path: Path, phase: str) -> int:
+    """The last logged iteration of `phase` in a run's metrics.jsonl (0 if none), read from the
+    end: a paper-budget pre-training logs ~25k lines."""
+    metrics = path / "metrics.jsonl"
+    if not metrics.is_file():
+        return 0
+    with metrics.open("rb") as f:
+        f.seek(0, 2)
+        f.seek(max(0, f.tell() - 65536))
+        lines = f.read().decode(errors="replace").splitlines()
+    for line in reversed(lines):
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError:
+            continue
+        if row.get("phase") == phase:
+            return int(row["iteration"])
+    return 0
+
+
+def run_table(folder: Path) -> pd.DataFrame:
+    """One row per run directory of the spot check: method, task (a family for pre-training),
+    kind, state, iterations done and budgeted, hours (complete runs)."""
+    rows = []
+    for key, path in results.run_dirs(folder.parent):
+        if key.sweep != folder.name:
+            continue
+        cfg = yaml.safe_load((path / "config.yaml").read_text()) if (path / "config.yaml").is_file() else {}
+        pretrain = bool(cfg.get("pretrain_only"))
+        budget = cfg.get("budget", {})
+        info = results.status_info(path)
+        done = (_last_iteration(path, "pretrain") if pretrain else
+                int(results.read_eval(path)["iteration"].max() if not results.read_eval(path).empty else 0))
+        rows.append({"method": key.method, "task": key.task,
+                     "kind": "pre-training" if pretrain else "target stage",
+                     "state": results.status(path),
+                     "iterations": done,
+                     "budget": int(budget.get("pretrain_iters" if pretrain else "target_iters", 0)),
+                     "hours": round(float(info["seconds"]) / 3600, 2) if info.get("seconds") else None,
+                     "path": path})
+    return pd.DataFrame(rows, columns=["method", "task", "kind", "state", "iterations", "budget",
+                                       "hours", "path"])
+
+
+def pretraining_lines(summary: Mapping[str, Any], family: str) -> list[str]:
+    """What one pre-training learned, in sentences with their numbers (from `pretraining.summary`)."""
+    last, conc = summary["last_bin"], summary["concentration"]
+    chance = 1.0 / summary["n_skills"]
+    held = last.get("discriminator/heldout_accuracy", float("nan"))
+    cats, goals = conc.get("object categories", {}), conc.get("goal locations", {})
+    lines = [f"**{summary['method']} on {family}** ({summary['source']}):",
+             f"- generator H(w|z): mean {last['generator/entropy']:.2f} nats over skills (per skill "
+             f"{summary['entropy']['min']:.2f} to {summary['entropy']['max']:.2f}) against the "
+             f"target H̄ = {summary['target_entropy']:g} and the family maximum "
+             f"{summary['max_entropy']:.2f}; generator α {last['generator/alpha']:.3f}",
+             f"- held-out discriminator accuracy {held:.3f} against chance 1/K = {chance:.4f} "
+             f"({held / chance:.1f}x chance; training batch {last['discriminator/accuracy']:.3f})",
+             f"- skills' SAC α {last['skill/alpha']:.1e}, policy entropy {last['skill/entropy']:.2f}",
+             f"- feasibility: mean episode return {last['return']:.4f} over the last 1% of "
+             "pre-training"]
+    if cats:
+        lines.append(f"- object categories per skill: mean max p(value | z) {cats['mean_max_p']:.2f} "
+                     f"against the uniform's {cats['uniform_max_p']:.2f}; "
+                     f"{cats['share_max_p_at_least_0.9']:.0%} of (skill, parameter) pairs at p ≥ 0.9")
+    if goals and "mean_std_fraction" in goals:
+        lines.append(f"- goal locations per skill: mean std {goals['mean_std_fraction']:.3f} of the "
+                     f"range against the uniform's {goals['uniform_std_fraction']:.3f}; "
+                     f"{goals['share_std_at_most_0.5_uniform']:.0%} of pairs at most half the "
+                     "uniform's")
+    elif goals:
+        lines.append(f"- destinations per skill: mean max p {goals['mean_max_p']:.2f} against the "
+                     f"uniform's {goals['uniform_max_p']:.2f}")
+    return lines
+
+
+def _final(table: pd.DataFrame, method: str, task: str) -> float | None:
+    """The final return (mean of the last evaluations, as the figures) of a complete target run."""
+    row = table[(table["method"] == method) & (table["task"] == task)
+                & (table["kind"] == "target stage") & (table["state"] == "complete")]
+    if row.empty:
+        return None
+    evals = results.read_eval(row["path"].iloc[0]).sort_values("iteration")
+    return float(evals["average_return"].tail(stats.LAST_K).mean())
+
+
+def claim_lines(table: pd.DataFrame, oracle: Mapping[str, float]) -> list[str]:
+    """The paper's target-task claims against the spot check's one seed (or "not run yet")."""
+    def final(method: str, task: str) -> float | None:
+        return _final(table, method, task)
+
+    def missing(*pairs: tuple[str, str]) -> str:
+        return ", ".join(f"{m} on {t}" for m, t in pairs if final(m, t) is None)
+
+    out = []
+    slide_a = final("slide", MULTI_MODE)
+    pairs = [("slide", MULTI_MODE), *((b, MULTI_MODE) for b in BASELINES)]
+    if missing(*pairs):
+        out.append(f"- SLIDE ≥ the baselines on {MULTI_MODE}: not run yet ({missing(*pairs)}).")
+    else:
+        worse = [b for b in BASELINES if (final(b, MULTI_MODE) or 0.0) > (slide_a or 0.0)]
+        values = ", ".join(f"{b} {final(b, MULTI_MODE):.3f}" for b in BASELINES)
+        out.append(f"- SLIDE ≥ the baselines on {MULTI_MODE}: SLIDE {slide_a:.3f}, {values} "
+                   f"(oracle {oracle.get(MULTI_MODE, float('nan')):.2f}): "
+                   + ("holds for this seed" if not worse else f"not for this seed ({', '.join(worse)} "
+                      "higher)") + "; one seed, so a direction, not a test.")
+    sac_pairs = [("slide", MULTI_MODE), ("sac", MULTI_MODE), ("slide", SINGLE_MODE), ("sac", SINGLE_MODE)]
+    if missing(*sac_pairs):
+        out.append(f"- SAC competitive on the single-mode {SINGLE_MODE}, behind on the multi-mode "
+                   f"{MULTI_MODE}: not run yet ({missing(*sac_pairs)}).")
+    else:
+        gaps = {t: ((final("slide", t) or 0.0) - (final("sac", t) or 0.0)) / oracle[t]
+                for t in (MULTI_MODE, SINGLE_MODE)}
+        holds = gaps[SINGLE_MODE] < COMPETITIVE_GAP <= gaps[MULTI_MODE]
+        out.append(f"- SAC competitive on {SINGLE_MODE}, behind on {MULTI_MODE}: SLIDE - SAC = "
+                   f"{gaps[SINGLE_MODE]:.2f} and {gaps[MULTI_MODE]:.2f} of the oracle's return "
+                   f"(competitive below {COMPETITIVE_GAP}): "
+                   + ("holds" if holds else "does not hold") + " for this seed; one seed.")
+    return out
+
+
+def section(folder: Path = FOLDER, oracle: Mapping[str, float] | None = None) -> str:
+    """The "Paper-budget spot check" section's markdown ('' when the folder holds no run)."""
+    table = run_table(folder)
+    if table.empty:
+        return ""
+    shown = table.drop(columns="path").fillna("–")
+    rows = [[str(v) for v in r] for r in shown.itertuples(index=False)]
+    hours = table.loc[table["state"] == "complete", "hours"].dropna().sum()
+    out = [f"One seed at the paper's budget (`python -m slidebench.sweep sweeps/spotcheck.yaml`, "
+           f"results in `{folder.as_posix()}`). Runs and how far each got ({hours:.1f} h of one "
+           "core in the complete ones):", "",
+           "| " + " | ".join(shown.columns) + " |", "| " + " | ".join("---" for _ in shown.columns) + " |",
+           *("| " + " | ".join(r) + " |" for r in rows), ""]
+    for _, row in table[table["kind"] == "pre-training"].iterrows():
+        try:
+            run = pretraining.read_run(row["path"])
+            dists, source = pretraining.load_generator(run)
+        except pretraining.NotAPretrainingRun:
+            continue
+        out += pretraining_lines(pretraining.summary(run, dists, source), row["task"]) + [""]
+    out += ["The paper's target-task claims against this one seed:", "",
+            *claim_lines(table, oracle or {}), ""]
+    return "\n".join(out)
+
+
+def oracle_returns(table: pd.DataFrame | None) -> dict[str, float]:
+    """task -> oracle return, from the oracle table (empty without one)."""
+    return {} if table is None else {str(k): float(v) for k, v in table["oracle_return"].items()}
+

@@ -1,0 +1,52 @@
+"""The paper-budget spot check's report section: what ran, and the claims against one seed."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from slidebench.figures import data, spotcheck, synthetic
+
+ORACLE = {"PushEnv-A": 2.0, "PushEnv-B": 1.0}
+
+
+def _tree(tmp_path: Path, finals: dict[tuple[str, str], float], state: str = "complete") -> Path:
+    rows = [{"sweep": "spotcheck", "method": m, "task": t, "variant": "default", "seed": 0,
+             "iteration": it, "average_return": value * it / 30, "std_return": 0.1, "status": state}
+            for (m, t), value in finals.items() for it in (10, 20, 30)]
+    synthetic.write_tree(pd.DataFrame(rows, columns=list(data.COLUMNS)), tmp_path / "paper",
+                         seconds=7200)
+    return tmp_path / "paper" / "spotcheck"
+
+
+def test_no_runs_no_section(tmp_path: Path) -> None:
+    assert spotcheck.section(tmp_path / "paper" / "spotcheck", ORACLE) == ""
+
+
+def test_the_claims_against_one_seed(tmp_path: Path) -> None:
+    finals = {("slide", "PushEnv-A"): 1.2, ("sac", "PushEnv-A"): 0.4, ("hrl", "PushEnv-A"): 0.3,
+              ("uniform", "PushEnv-A"): 0.9, ("slide", "PushEnv-B"): 0.9, ("sac", "PushEnv-B"): 0.85}
+    text = spotcheck.section(_tree(tmp_path, finals), ORACLE)
+    assert "| slide | PushEnv-A | target stage | complete | 30 | 200 | 2.0 |" in text
+    assert "12.0 h of one core" in text
+    # final return = mean of the last 3 evaluations: 2/3 of the value given above
+    assert "SLIDE 0.800, sac 0.267, hrl 0.200, uniform 0.600 (oracle 2.00): holds for this seed" in text
+    # gaps: B (0.6 - 0.567) / 1 = 0.03 < 0.25 <= A (0.8 - 0.267) / 2 = 0.27
+    assert "SLIDE - SAC = 0.03 and 0.27 of the oracle's return (competitive below 0.25): holds" in text
+    assert text.count("one seed") >= 2
+
+
+def test_a_baseline_ahead_or_a_missing_run_is_said_plainly(tmp_path: Path) -> None:
+    finals = {("slide", "PushEnv-A"): 0.3, ("sac", "PushEnv-A"): 0.9, ("hrl", "PushEnv-A"): 0.1,
+              ("uniform", "PushEnv-A"): 0.2, ("slide", "PushEnv-B"): 0.5}
+    text = spotcheck.section(_tree(tmp_path, finals), ORACLE)
+    assert "not for this seed (sac higher)" in text
+    assert "not run yet (sac on PushEnv-B)" in text
+
+
+def test_unfinished_runs_are_listed_but_not_compared(tmp_path: Path) -> None:
+    finals = {(m, "PushEnv-A"): 0.5 for m in ("slide", "sac", "hrl", "uniform")}
+    text = spotcheck.section(_tree(tmp_path, finals, state="running"), ORACLE)
+    assert "| sac | PushEnv-A | target stage | running | 30 | 200 | 2.0 |" in text
+    assert "SLIDE ≥ the baselines on PushEnv-A: not run yet" in text
