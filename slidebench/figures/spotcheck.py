@@ -56,15 +56,17 @@ def run_table(folder: Path) -> pd.DataFrame:
         cfg = yaml.safe_load((path / "config.yaml").read_text()) if (path / "config.yaml").is_file() else {}
         pretrain = bool(cfg.get("pretrain_only"))
         budget = cfg.get("budget", {})
-        info = results.status_info(path)
+        seconds = results.status_info(path).get("seconds")
+        evals = results.read_eval(path)
         done = (_last_iteration(path, "pretrain") if pretrain else
-                int(results.read_eval(path)["iteration"].max() if not results.read_eval(path).empty else 0))
+                int(evals["iteration"].max()) if not evals.empty else 0)
         rows.append({"method": key.method, "task": key.task,
                      "kind": "pre-training" if pretrain else "target stage",
                      "state": results.status(path),
                      "iterations": done,
                      "budget": int(budget.get("pretrain_iters" if pretrain else "target_iters", 0)),
-                     "hours": round(float(info["seconds"]) / 3600, 2) if info.get("seconds") else None,
+                     "hours": round(float(seconds) / 3600, 2)
+                     if isinstance(seconds, int | float) else None,
                      "path": path})
     return pd.DataFrame(rows, columns=["method", "task", "kind", "state", "iterations", "budget",
                                        "hours", "path"])
