@@ -39,6 +39,8 @@ def _check(where: str, value: Any, annotation: Any) -> Any:
     origin = typing.get_origin(annotation)
     if annotation is Any:
         return value
+    if isinstance(annotation, type) and dataclasses.is_dataclass(annotation):
+        return build(annotation, value, where)     # a nested section: its own keys checked
     if origin is Literal:
         choices = typing.get_args(annotation)
         if value not in choices:
@@ -106,7 +108,8 @@ def check_keys(where: str, raw: Any, allowed: Sequence[str], required: Sequence[
 
 
 def build(cls: type[T], mapping: Mapping[str, Any] | None, where: str) -> T:
-    """`cls(**mapping)` with every key and value checked against the dataclass's fields."""
+    """`cls(**mapping)` with every key and value checked against the dataclass's fields; a field
+    whose type is itself a dataclass is a section, built from its own mapping the same way."""
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     if mapping is not None and not isinstance(mapping, Mapping):
         raise ValueError(f"{where}: got {mapping!r}, expected a mapping with keys "

@@ -1,11 +1,14 @@
 """The method contract, over every registered method, and the baselines' intrinsic rewards.
 
-Every method in `slidebench.methods.methods()` (so a new one is covered without editing this file)
+Every method module of `slidebench.methods` (so a new one is covered without editing this file)
 runs its pre-training (if any) and target stage at a tiny budget on one target of each family,
 repeats exactly with the same seed, and resumes exactly from checkpoints taken in each stage
-(state_dict -> torch.save -> a fresh instance -> load_state_dict -> continue). The tiny budget is
-built from the method's own composed config: budget.* and method.stage.* for everyone, plus
-n_skills / episode_buffer / every section's batch_size where the method has those keys.
+(state_dict -> torch.save -> a fresh instance -> load_state_dict -> continue), acts within the
+env's bounds and rejects an unknown `method.*` key before compute. What goes beyond that, the
+metrics it reports and whether its actions span the range, is checked as its `contract` declares
+(slidebench/methods/schema.py). The tiny budget is built from the method's own composed config:
+budget.* and method.stage.* for everyone, plus n_skills / episode_buffer / every section's
+batch_size where the method has those keys.
 """
 
 from __future__ import annotations
@@ -34,13 +37,16 @@ from slidebench.methods.dads import (
     state_delta,
 )
 from slidebench.methods.diayn import DiaynReward, StateDiscriminatorConfig, diayn_reward
+from slidebench.methods.schema import Contract, MethodConfig, config_of, configure, contract_of
 from slidebench.methods.slide import Slide
 from slidebench.methods.uniform import Uniform
 from slidebench.nets import ObsLayout
 from slidebench.run import run
 
 CONF = Path(methods.__file__).resolve().parents[1] / "conf" / "method"
-METHODS = sorted(name for name in methods.methods() if not name.startswith("example"))
+# the package's own methods; not the stubs other test modules register
+METHODS = sorted(name for name, cls in methods.methods().items()
+                 if cls.__module__.startswith(f"{methods.__name__}."))
 BUDGET = ["budget.pretrain_iters=40", "budget.target_iters=40", "budget.eval_every=20",
           "budget.eval_episodes=1", "budget.checkpoint_every=20", "method.stage.warmup=10",
           "record=false"]
@@ -66,26 +72,35 @@ def phases(path: Path) -> set[str]:
     return {json.loads(line)["phase"] for line in (path / "metrics.jsonl").open()}
 
 
-def test_every_method_has_a_config() -> None:
+def test_every_method_has_a_config(run_config) -> None:
+    """A yaml per method whose keys its config dataclass accepts, and declarations of the right
+    types (`pretrains`; `config` and `contract` where declared)."""
     assert {"slide", "sac", "hrl", "diayn", "dads", "uniform"} <= set(METHODS)
     for name in METHODS:
         assert (CONF / f"{name}.yaml").is_file(), f"method {name!r} has no conf/method/{name}.yaml"
-        assert isinstance(methods.get(name).pretrains, bool)
+        cls = methods.get(name)
+        assert isinstance(cls.pretrains, bool)
+        assert isinstance(contract_of(cls), Contract)
+        built = configure(config_of(cls), run_config(f"method={name}")["method"])
+        assert isinstance(built, MethodConfig)
 
 
 class Crash(Exception):
     """A simulated kill of the process at the start of an episode."""
 
 
-def check_run(path: Path, pretrains: bool) -> None:
-    """The run directory of a finished tiny run: evaluations, finite metrics, its stages."""
+def check_run(path: Path, method: str) -> None:
+    """The run directory of a finished tiny run: evaluations, finite metrics (those the method's
+    contract promises among them), its stages."""
+    pretrains, contract = methods.get(method).pretrains, contract_of(methods.get(method))
     evals = pd.read_csv(path / "eval.csv")
     assert list(evals.iteration) == [0, 20, 40]
     assert np.isfinite(evals.average_return).all() and np.isfinite(evals.std_return).all()
     rows = [json.loads(line) for line in (path / "metrics.jsonl").open()]
     values = [v for row in rows for k, v in row.items() if k not in ("phase", "iteration")]
     assert values and np.isfinite(values).all(), "non-finite training metrics"
-    assert any(k.startswith(("skill/", "sac/")) for row in rows for k in row), "no SAC updates"
+    for prefix in contract.metrics:
+        assert any(k.startswith(prefix) for row in rows for k in row), f"no {prefix}* metrics"
     assert phases(path) == ({"pretrain", "target"} if pretrains else {"target"})
     assert (path / "skills.pt").is_file() == pretrains
 
@@ -104,11 +119,11 @@ def test_method_contract(tmp_path: Path, run_config, method: str,
     push = run_config("task=PushEnv-B", *tiny(run_config, method))
     tidy = run_config("task=TidyEnv-B", *tiny(run_config, method))
     first = run({**copy.deepcopy(push), "run_dir": str(tmp_path / "push")})
-    check_run(first, pretrains)
+    check_run(first, method)
     again = run({**copy.deepcopy(push), "run_dir": str(tmp_path / "push-again")})
     same_files(first, again, "same seed")
     full = run({**copy.deepcopy(tidy), "run_dir": str(tmp_path / "tidy")})
-    check_run(full, pretrains)
+    check_run(full, method)
 
     # Kill the process once per stage, one checkpoint in; each restart builds a fresh method and
     # loads the checkpoint's state_dict, and the finished run must equal the uninterrupted one.
@@ -294,8 +309,9 @@ def test_dads_reward_is_positive_for_the_skill_whose_dynamics_fit() -> None:
 @pytest.mark.parametrize("method", METHODS)
 def test_actions_stay_within_the_envs_bounds(run_config, method: str) -> None:
     """TidyEnv's finger command lies in [0, 1] where the arm's lie in [-1, 1]: every method acts
-    within the env's own bounds and uses both halves of the finger's range (unmapped [-1, 1]
-    actions would send "fully open" for all of the lower half)."""
+    within the env's own bounds, and one whose contract says `spans_actions` uses both halves of
+    every dimension's range, the finger's included (unmapped [-1, 1] actions would send "fully
+    open" for all of its lower half)."""
     cfg = run_config("task=TidyEnv-B", *tiny(run_config, method))
     actions: list[np.ndarray] = []
 
@@ -314,7 +330,9 @@ def test_actions_stay_within_the_envs_bounds(run_config, method: str) -> None:
     spec = loop.target_env.action_spec()
     taken = np.stack(actions)
     assert (taken >= spec.minimum).all() and (taken <= spec.maximum).all()
-    assert (taken[:, 3] < 0.5).any() and (taken[:, 3] > 0.5).any()
+    if contract_of(methods.get(method)).spans_actions:
+        middle = (spec.minimum + spec.maximum) / 2
+        assert (taken < middle).any(axis=0).all() and (taken > middle).any(axis=0).all()
 
 
 # ----- SLIDE: the generator is scored on episodes q has not trained on --------------------------

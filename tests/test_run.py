@@ -16,6 +16,7 @@ from hydra.errors import ConfigCompositionException
 
 from slidebench import methods
 from slidebench.loop import Budget, Loop
+from slidebench.methods.schema import config_of, configure
 from slidebench.record import read_episodes
 from slidebench.run import code_version, run
 
@@ -211,6 +212,10 @@ def test_example_adapter_registers_and_runs() -> None:
     loop.run()
     assert [it for it, _ in evals] == [0, 20, 40]
     assert all(len(r) == 2 and np.isfinite(r).all() for _, r in evals)
+    # declaring no config, it takes the shared stage section and no key of its own
+    configure(config_of(ExampleRandom), {"name": "example-random", "stage": {"warmup": 5}})
+    with pytest.raises(ValueError, match="unknown key.*'typo'"):
+        configure(config_of(ExampleRandom), {"name": "example-random", "typo": 1})
 
 
 @pytest.mark.parametrize(("words", "names"), [

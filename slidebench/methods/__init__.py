@@ -1,7 +1,9 @@
 """Method registry: every module in this package registers its adapter with `@register(name)`.
 
 Adding a method = one module here + one config file slidebench/conf/method/<name>.yaml; modules
-are imported on first lookup, so nothing else needs editing.
+are imported on first lookup, so nothing else needs editing. `python -m slidebench.methods new
+NAME` writes both (slidebench/methods/__main__.py). What a method declares besides the protocol,
+its config's schema and its contract with the tests, is described in `slidebench.methods.schema`.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from typing import Any
 
 _REGISTRY: dict[str, Callable[..., Any]] = {}
 _LEARNER_CONFIGS: dict[str, type] = {}
-_NOT_METHODS = {"protocol"}
+_NOT_METHODS = {"protocol", "schema"}
 
 
 def register(name: str, learner_configs: Mapping[str, type] | None = None

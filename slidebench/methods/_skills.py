@@ -4,7 +4,8 @@ Every method is composed from the same learners (slidebench/sac.py, dqn.py, hier
 differs is which reward the skills learn from before the target stage. This module holds the parts
 that would otherwise be retyped in every adapter:
 
-- `build_sections`: a method's config mapping -> its own typed config + its learners' sections.
+- `HierarchyConfig`: the learner sections of every method whose target stage is the shared
+  hierarchy (the skills' SAC, pi_h's DQN), which each such method's config extends.
 - `SACTrainer`: one SAC learner fed from its own replay on the stage's schedule (add every step;
   after `warmup` steps, `updates_per_step` updates on fresh uniform batches), with an optional
   `IntrinsicReward` that relabels each batch's rewards (DIAYN, DADS). SLIDE's and Uniform's
@@ -21,48 +22,34 @@ Modules whose name starts with "_" are not registered as methods (see `methods._
 from __future__ import annotations
 
 import copy
-import dataclasses
 from collections.abc import Callable, Mapping
-from typing import Any, Protocol, TypeVar
+from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 import numpy as np
 import torch
 from torch import nn
 
 from slidebench.buffer import ReplayBuffer
-from slidebench.config import build
 from slidebench.dqn import DQNConfig
 from slidebench.hierarchy import SkillHierarchy, StageConfig
 from slidebench.methods.protocol import EnvInfo, Episode, ParamsChoice, Phase, Transition
+from slidebench.methods.schema import Contract, MethodConfig
 from slidebench.nets import NetworkConfig
 from slidebench.sac import SACConfig, SACLearner
 
-T = TypeVar("T")
 Batch = dict[str, torch.Tensor]
 
 
-def build_sections(cfg: Mapping[str, Any], own: type[T], sections: Mapping[str, type],
-                   device: str) -> tuple[T, dict[str, Any]]:
-    """Split a method's config into its own dataclass and one typed config per learner section.
+@dataclass(frozen=True)
+class HierarchyConfig(MethodConfig):
+    """The sections of a method whose target stage is the shared hierarchy (SLIDE, Uniform, HRL,
+    DIAYN, DADS); its own config extends this with K and its objective's learners."""
 
-    `cfg` is the `method` mapping of a run config; its `name` key is dropped. Each section is built
-    with `slidebench.config.build` (unknown keys and wrong types raise a ValueError naming
-    `method.<section>.<key>`); the run's torch device is put into every section that has a
-    `device` field, whatever the yaml says. The method's own keys are checked first.
-    """
-    cfg = dict(cfg)
-    cfg.pop("name", None)
-    raw = {key: cfg.pop(key, None) for key in sections}
-    own_cfg = build(own, cfg, "method")
-    built: dict[str, Any] = {}
-    for key, cls in sections.items():
-        if raw[key] is not None and not isinstance(raw[key], Mapping):
-            raise ValueError(f"method.{key}: got {raw[key]!r}, expected a mapping of its settings")
-        mapping = dict(raw[key] or {})
-        if any(f.name == "device" for f in dataclasses.fields(cls)):
-            mapping["device"] = device
-        built[key] = build(cls, mapping, f"method.{key}")
-    return own_cfg, built
+    sac: SACConfig = field(default_factory=SACConfig)
+    """The skill policy pi_l(a|s,z) and its critics, trained by SAC (slidebench/sac.py)."""
+    dqn: DQNConfig = field(default_factory=DQNConfig)
+    """pi_h, the target stage's double DQN over the K skills (slidebench/dqn.py)."""
 
 
 def check_n_skills(k: int) -> int:
@@ -211,6 +198,7 @@ class SkillMethod(SkillActing):
     """
 
     pretrains = True
+    contract = Contract(metrics=("skill/",), spans_actions=True)
     name = "skill-method"
 
     def __init__(self, info: EnvInfo, n_skills: int, sac: SACConfig, dqn: DQNConfig,

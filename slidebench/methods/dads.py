@@ -27,31 +27,25 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import torch
 from torch import nn
 
-from slidebench.dqn import DQNConfig
-from slidebench.hierarchy import StageConfig
 from slidebench.methods import register
-from slidebench.methods._skills import Batch, NetworkReward, SkillMethod, build_sections, check_n_skills
+from slidebench.methods._skills import (
+    Batch,
+    HierarchyConfig,
+    NetworkReward,
+    SkillMethod,
+    check_n_skills,
+)
 from slidebench.methods.protocol import EnvInfo
+from slidebench.methods.schema import configure
 from slidebench.nets import NetworkConfig, ObjectCentricEncoder, ObsLayout, mlp
-from slidebench.sac import SACConfig
 
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
-
-
-@dataclass
-class DadsConfig:
-    """DADS's own settings; the learners' settings are their own config sections."""
-
-    n_skills: int = 64
-    """K discrete skills (our choice, the paper's rule: SLIDE's 64 skills, "Implementation
-    Details", so that pi_h has the same action space in every skill method; DADS itself mostly
-    learnt continuous skills)."""
 
 
 @dataclass(frozen=True)
@@ -67,6 +61,18 @@ class SkillDynamicsConfig(NetworkConfig):
     var_floor: float = 1e-6
     """Added to the running variance before standardising (our choice: std >= 1 mm per step for
     positions, so features that never move are not blown up into noise)."""
+
+
+@dataclass(frozen=True)
+class DadsConfig(HierarchyConfig):
+    """DADS's settings: K, the skill-dynamics model, and the shared learner sections."""
+
+    n_skills: int = 64
+    """K discrete skills (our choice, the paper's rule: SLIDE's 64 skills, "Implementation
+    Details", so that pi_h has the same action space in every skill method; DADS itself mostly
+    learnt continuous skills)."""
+    dynamics: SkillDynamicsConfig = field(default_factory=SkillDynamicsConfig)
+    """q(s'|s,z), whose likelihood ratio is the skills' reward (the yaml's node `dads_dynamics`)."""
 
 
 def delta_weights(layout: ObsLayout, obs: torch.Tensor) -> torch.Tensor:
@@ -227,15 +233,13 @@ class Dads(SkillMethod):
     """DADS as a method adapter (see the module docstring)."""
 
     pretrains = True
+    config = DadsConfig
     name = "dads"
 
     def __init__(self, info: EnvInfo, cfg: Mapping[str, Any], seed: int, device: str = "cpu"
                  ) -> None:
-        own, sections = build_sections(cfg, DadsConfig, {
-            "sac": SACConfig, "dqn": DQNConfig, "dynamics": SkillDynamicsConfig,
-            "stage": StageConfig}, device)
-        self.cfg = own
-        objective = DadsReward(info.layout, check_n_skills(own.n_skills), sections["dynamics"],
+        self.cfg = configure(self.config, cfg, device)
+        objective = DadsReward(info.layout, check_n_skills(self.cfg.n_skills), self.cfg.dynamics,
                                self.objective_seed(seed))
-        super().__init__(info, own.n_skills, sections["sac"], sections["dqn"], sections["stage"],
+        super().__init__(info, self.cfg.n_skills, self.cfg.sac, self.cfg.dqn, self.cfg.stage,
                          seed, objective)

@@ -18,30 +18,24 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import torch
 import torch.nn.functional as F
 from torch import nn
 
-from slidebench.dqn import DQNConfig
-from slidebench.hierarchy import StageConfig
 from slidebench.methods import register
-from slidebench.methods._skills import Batch, NetworkReward, SkillMethod, build_sections, check_n_skills
+from slidebench.methods._skills import (
+    Batch,
+    HierarchyConfig,
+    NetworkReward,
+    SkillMethod,
+    check_n_skills,
+)
 from slidebench.methods.protocol import EnvInfo
+from slidebench.methods.schema import configure
 from slidebench.nets import NetworkConfig, ObjectCentricEncoder, ObsLayout, mlp
-from slidebench.sac import SACConfig
-
-
-@dataclass
-class DiaynConfig:
-    """DIAYN's own settings; the learners' settings are their own config sections."""
-
-    n_skills: int = 64
-    """K (our choice, the paper's rule: SLIDE's 64 skills, "Implementation Details", so that pi_h
-    has the same action space in every skill method; DIAYN's own paper used 50 on its MuJoCo
-    tasks)."""
 
 
 @dataclass(frozen=True)
@@ -49,6 +43,19 @@ class StateDiscriminatorConfig(NetworkConfig):
     """Hyperparameters of DIAYN's discriminator q(z|s); it trains on the SAC minibatch. Width and
     Adam settings are the SLIDE paper's (DIAYN used 300-unit layers, but the paper compares
     methods with the same component architectures; its learning rate is also DIAYN's)."""
+
+
+@dataclass(frozen=True)
+class DiaynConfig(HierarchyConfig):
+    """DIAYN's settings: K, the discriminator, and the shared learner sections."""
+
+    n_skills: int = 64
+    """K (our choice, the paper's rule: SLIDE's 64 skills, "Implementation Details", so that pi_h
+    has the same action space in every skill method; DIAYN's own paper used 50 on its MuJoCo
+    tasks)."""
+    discriminator: StateDiscriminatorConfig = field(default_factory=StateDiscriminatorConfig)
+    """q(z|s), whose log-probability is the skills' reward (the yaml's node
+    `diayn_discriminator`)."""
 
 
 class StateDiscriminator(nn.Module):
@@ -106,15 +113,13 @@ class Diayn(SkillMethod):
     """DIAYN as a method adapter (see the module docstring)."""
 
     pretrains = True
+    config = DiaynConfig
     name = "diayn"
 
     def __init__(self, info: EnvInfo, cfg: Mapping[str, Any], seed: int, device: str = "cpu"
                  ) -> None:
-        own, sections = build_sections(cfg, DiaynConfig, {
-            "sac": SACConfig, "dqn": DQNConfig, "discriminator": StateDiscriminatorConfig,
-            "stage": StageConfig}, device)
-        self.cfg = own
-        objective = DiaynReward(info.layout, check_n_skills(own.n_skills), sections["discriminator"],
-                                self.objective_seed(seed))
-        super().__init__(info, own.n_skills, sections["sac"], sections["dqn"], sections["stage"],
+        self.cfg = configure(self.config, cfg, device)
+        objective = DiaynReward(info.layout, check_n_skills(self.cfg.n_skills),
+                                self.cfg.discriminator, self.objective_seed(seed))
+        super().__init__(info, self.cfg.n_skills, self.cfg.sac, self.cfg.dqn, self.cfg.stage,
                          seed, objective)

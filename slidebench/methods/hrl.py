@@ -12,17 +12,15 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from slidebench.dqn import DQNConfig
-from slidebench.hierarchy import StageConfig
 from slidebench.methods import register
-from slidebench.methods._skills import SkillMethod, build_sections
+from slidebench.methods._skills import HierarchyConfig, SkillMethod
 from slidebench.methods.protocol import EnvInfo
-from slidebench.sac import SACConfig
+from slidebench.methods.schema import configure
 
 
-@dataclass
-class HrlConfig:
-    """HRL's own settings; the learners' settings are their own config sections."""
+@dataclass(frozen=True)
+class HrlConfig(HierarchyConfig):
+    """HRL's settings: K and the learner sections (`stage.finetune_skills` must stay true)."""
 
     n_skills: int = 64
     """K, the size of pi_h's action space (paper: the same architecture as SLIDE's components,
@@ -34,15 +32,14 @@ class Hrl(SkillMethod):
     """HRL as a method adapter (see the module docstring)."""
 
     pretrains = False
+    config = HrlConfig
     name = "hrl"
 
     def __init__(self, info: EnvInfo, cfg: Mapping[str, Any], seed: int, device: str = "cpu"
                  ) -> None:
-        own, sections = build_sections(cfg, HrlConfig, {
-            "sac": SACConfig, "dqn": DQNConfig, "stage": StageConfig}, device)
-        if not sections["stage"].finetune_skills:
+        self.cfg = configure(self.config, cfg, device)
+        if not self.cfg.stage.finetune_skills:
             raise ValueError("method.stage.finetune_skills: hrl trains its skills only in the "
                              "target stage; false would leave them random")
-        self.cfg = own
-        super().__init__(info, own.n_skills, sections["sac"], sections["dqn"], sections["stage"],
+        super().__init__(info, self.cfg.n_skills, self.cfg.sac, self.cfg.dqn, self.cfg.stage,
                          seed)

@@ -82,6 +82,8 @@ class Method(Protocol):
     """A skill-learning or RL method as the loop drives it.
 
     `pretrains`: whether the loop runs a pre-training stage (on the family, no target in sight).
+    Two optional class attributes declare the method's config schema (`config`) and what the
+    contract tests may expect of it (`contract`): see slidebench/methods/schema.py.
     """
 
     pretrains: bool

@@ -8,21 +8,25 @@ conditioned on the skill index": the shared `SACLearner` with K = 0, fed by the 
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from slidebench.hierarchy import StageConfig
 from slidebench.methods import register
-from slidebench.methods._skills import SACTrainer, build_sections, refuse_skills
+from slidebench.methods._skills import SACTrainer, refuse_skills
 from slidebench.methods.protocol import EnvInfo, Episode, ParamsChoice, Phase, Transition
+from slidebench.methods.schema import Contract, MethodConfig, configure
 from slidebench.sac import SACConfig, SACLearner
 
 
-@dataclass
-class SacConfig:
-    """The flat SAC baseline has no settings of its own: see its `sac` and `stage` sections."""
+@dataclass(frozen=True)
+class SacConfig(MethodConfig):
+    """The flat SAC baseline has no settings of its own, only its `sac` and `stage` sections
+    (`stage.finetune_skills` must stay true)."""
+
+    sac: SACConfig = field(default_factory=SACConfig)
+    """The actor and critics, SLIDE's skill networks without the skill input (slidebench/sac.py)."""
 
 
 @register("sac")
@@ -30,20 +34,20 @@ class Sac:
     """Flat SAC as a method adapter (see the module docstring)."""
 
     pretrains = False
+    config = SacConfig
+    contract = Contract(metrics=("sac/",), spans_actions=True)
 
     def __init__(self, info: EnvInfo, cfg: Mapping[str, Any], seed: int, device: str = "cpu"
                  ) -> None:
-        self.cfg, sections = build_sections(cfg, SacConfig, {"sac": SACConfig,
-                                                             "stage": StageConfig}, device)
-        stage: StageConfig = sections["stage"]
-        if not stage.finetune_skills:
+        self.cfg = configure(self.config, cfg, device)
+        if not self.cfg.stage.finetune_skills:
             raise ValueError("method.stage.finetune_skills: sac has no pre-trained policy to "
                              "freeze; false would leave it untrained")
         seeds = [int(s) for s in np.random.SeedSequence(seed).generate_state(2)]
-        self.agent = SACLearner(info.layout, info.act_dim, 0, sections["sac"], seeds[0],
+        self.agent = SACLearner(info.layout, info.act_dim, 0, self.cfg.sac, seeds[0],
                                 info.action_bounds)
         self.rng = np.random.default_rng(seeds[1])
-        self.trainer = SACTrainer(self.agent, stage, self.rng, prefix="sac/")
+        self.trainer = SACTrainer(self.agent, self.cfg.stage, self.rng, prefix="sac/")
 
     def begin_episode(self, phase: Phase, rng: np.random.Generator) -> ParamsChoice:
         return None

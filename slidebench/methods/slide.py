@@ -22,26 +22,27 @@ on arrival also give `discriminator/heldout_accuracy`, the diversity the generat
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
 import torch
 
 from slidebench.discriminator import DiscriminatorConfig, DiscriminatorLearner
-from slidebench.dqn import DQNConfig
 from slidebench.generator import GeneratorConfig, GeneratorLearner
 from slidebench.hierarchy import SkillHierarchy, StageConfig
 from slidebench.methods import register
-from slidebench.methods._skills import SACTrainer, SkillActing, build_sections, check_n_skills
+from slidebench.methods._skills import HierarchyConfig, SACTrainer, SkillActing, check_n_skills
 from slidebench.methods.protocol import EnvInfo, Episode, ParamsChoice, Phase, Transition
-from slidebench.sac import SACConfig, SACLearner
+from slidebench.methods.schema import Contract, configure
+from slidebench.sac import SACLearner
 from slidebench.trajectories import TrajectoryBuffer, discounted_return
 
 
-@dataclass
-class SlideConfig:
-    """SLIDE's own settings; the learners' settings are their own config sections."""
+@dataclass(frozen=True)
+class SlideConfig(HierarchyConfig):
+    """SLIDE's settings: its own, then the task generator's and discriminator's sections (the
+    skills' `sac`, pi_h's `dqn` and the `stage` schedule come with every skill method's)."""
 
     n_skills: int = 64
     """K, the number of skills (paper, "Implementation Details": 64 skills)."""
@@ -65,6 +66,10 @@ class SlideConfig:
     100k transitions (5,000 episodes, a fifth of the paper's pre-training) keep that average to
     the generator's recent tasks, where the whole 500k would tie each skill to tasks g has moved
     away from."""
+    generator_learner: GeneratorConfig = field(default_factory=GeneratorConfig)
+    """The task generator g(w|z) (slidebench/generator.py); its batch_size also sets q's."""
+    discriminator: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
+    """The task discriminator q(z|tau) (slidebench/discriminator.py)."""
 
 
 @register("slide")
@@ -72,13 +77,13 @@ class Slide(SkillActing):
     """SLIDE as a method adapter (see the module docstring)."""
 
     pretrains = True
+    config: type[SlideConfig] = SlideConfig
+    contract = Contract(metrics=("skill/",), spans_actions=True)
 
     def __init__(self, info: EnvInfo, cfg: Mapping[str, Any], seed: int, device: str = "cpu"
                  ) -> None:
-        self.cfg, sections = build_sections(cfg, SlideConfig, {
-            "sac": SACConfig, "dqn": DQNConfig, "generator_learner": GeneratorConfig,
-            "discriminator": DiscriminatorConfig, "stage": StageConfig}, device)
-        self.stage: StageConfig = sections["stage"]
+        self.cfg = configure(self.config, cfg, device)
+        self.stage: StageConfig = self.cfg.stage
         k = check_n_skills(self.cfg.n_skills)
         for key in ("episode_buffer", "generator_window", "pretrain_replay"):
             if getattr(self.cfg, key) < 1:
@@ -86,19 +91,19 @@ class Slide(SkillActing):
                                  "positive integer (episodes kept for q and g)")
         seeds = [int(s) for s in np.random.SeedSequence(seed).generate_state(5)]
         self.info = info
-        self.skills = SACLearner(info.layout, info.act_dim, k, sections["sac"], seeds[0],
+        self.skills = SACLearner(info.layout, info.act_dim, k, self.cfg.sac, seeds[0],
                                  info.action_bounds)
-        self.generator = GeneratorLearner(info.space, k, sections["generator_learner"], seeds[1])
+        self.generator = GeneratorLearner(info.space, k, self.cfg.generator_learner, seeds[1])
         self.discriminator = DiscriminatorLearner(info.layout, info.act_dim, k,
-                                                  sections["discriminator"], seeds[2])
+                                                  self.cfg.discriminator, seeds[2])
         self.episodes = TrajectoryBuffer(self.cfg.episode_buffer, info.layout.flat_dim,
                                          info.act_dim, info.horizon)
-        self.hierarchy = SkillHierarchy(info, self.skills, k, sections["dqn"], self.stage, seeds[3])
+        self.hierarchy = SkillHierarchy(info, self.skills, k, self.cfg.dqn, self.stage, seeds[3])
         self.rng = np.random.default_rng(seeds[4])
         self.pretrainer = SACTrainer(self.skills, self.stage, self.rng,    # SAC on the task reward
                                      capacity=min(self.cfg.pretrain_replay,
                                                   self.stage.replay_capacity))
-        self.batch = sections["generator_learner"].batch_size
+        self.batch = self.cfg.generator_learner.batch_size
         self.z = 0
         self._phase: Phase = "pretrain"
 

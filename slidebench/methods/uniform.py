@@ -10,23 +10,31 @@ the generator, which is unused here; its loss and accuracy are logged as a diagn
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 from slidebench.methods import register
-from slidebench.methods.protocol import EnvInfo
-from slidebench.methods.slide import Slide
+from slidebench.methods.slide import Slide, SlideConfig
+
+
+@dataclass(frozen=True)
+class UniformConfig(SlideConfig):
+    """SLIDE's settings with the generator fixed to uniform sampling (uniform.yaml has no
+    `generator` key)."""
+
+    generator: Any = "uniform"
+    """Always "uniform". Typed Any, not SLIDE's choice of two, so that every other value gets the
+    message below rather than an offer of "learned"."""
+
+    def __post_init__(self) -> None:
+        if self.generator != "uniform":
+            raise ValueError(f"method.generator: got {self.generator!r}; the Uniform baseline "
+                             "always samples tasks uniformly (use method=slide for a learned "
+                             "generator)")
 
 
 @register("uniform")
 class Uniform(Slide):
-    """SLIDE with `generator: uniform` (see the module docstring)."""
+    """SLIDE built from `UniformConfig` (see the module docstring)."""
 
-    def __init__(self, info: EnvInfo, cfg: Mapping[str, Any], seed: int, device: str = "cpu"
-                 ) -> None:
-        cfg = dict(cfg)
-        generator = cfg.pop("generator", "uniform")
-        if generator != "uniform":
-            raise ValueError(f"method.generator: got {generator!r}; the Uniform baseline always "
-                             "samples tasks uniformly (use method=slide for a learned generator)")
-        super().__init__(info, {**cfg, "generator": "uniform"}, seed, device)
+    config = UniformConfig

@@ -1,0 +1,100 @@
+"""What a method declares beside the protocol's calls: the schema of its config and its contract.
+
+Two optional class attributes, next to `pretrains`:
+
+- `config`: a frozen dataclass extending `MethodConfig`, one field per top-level key of the
+  method's yaml (a field typed as a dataclass is a learner section). `slidebench.run.validate`
+  builds it from the run's `method` mapping before any compute, so an unknown key or a value of
+  the wrong type is one ValueError naming the key; the method builds its own copy with
+  `configure`. A method that declares none takes no keys but the shared `stage` section.
+- `contract`: a `Contract`, what the registry-wide tests (tests/test_methods.py) may expect of
+  the method beyond what every method owes the loop. A method that declares none is held to the
+  protocol alone.
+
+Both are read through `config_of` and `contract_of`, which supply those defaults.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import typing
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, TypeVar
+
+from slidebench.config import build
+from slidebench.hierarchy import StageConfig
+
+C = TypeVar("C", bound="MethodConfig")
+
+
+@dataclass(frozen=True)
+class MethodConfig:
+    """The keys every method's config has: the scale profiles (slidebench/conf/scale/*.yaml) set
+    `method.stage.replay_capacity` and `method.stage.warmup` whatever the method, so a method that
+    does not use the schedule still accepts it. A method's own config extends this class."""
+
+    stage: StageConfig = field(default_factory=StageConfig)
+    """The replay and update schedule of both stages (slidebench/hierarchy.py)."""
+
+
+@dataclass(frozen=True)
+class Contract:
+    """What the registry-wide tests may expect of a method beyond the protocol.
+
+    Every method, whatever it declares here, must act within the env's action bounds, repeat a
+    run exactly under the same seed, resume exactly from a checkpoint of either stage, reject an
+    unknown `method.*` key before compute, and write skills.pt exactly when it `pretrains`.
+    """
+
+    metrics: tuple[str, ...] = ()
+    """Prefixes of the training metrics it reports in a run of a few hundred steps (SAC's updates
+    under "skill/" or "sac/", ...): the tests want at least one metric under each. Empty: it
+    reports none of its own (the loop logs every training episode's return regardless)."""
+    spans_actions: bool = False
+    """Its training actions reach both halves of every action dimension's range, TidyEnv's
+    finger command [0, 1] included (an adapter that emits [-1, 1] actions unmapped would clip
+    half of them to "fully open"). False for a method that may not, such as a constant one."""
+
+
+def config_of(method: Callable[..., Any]) -> type[MethodConfig]:
+    """The config dataclass a method class declares as `config` (default: `MethodConfig`)."""
+    config = getattr(method, "config", MethodConfig)
+    if not (isinstance(config, type) and issubclass(config, MethodConfig)):
+        raise TypeError(f"{_name(method)}.config: got {config!r}, expected a frozen dataclass "
+                        "extending slidebench.methods.schema.MethodConfig")
+    return config
+
+
+def contract_of(method: Callable[..., Any]) -> Contract:
+    """The `Contract` a method class declares as `contract` (default: `Contract()`)."""
+    contract = getattr(method, "contract", Contract())
+    if not isinstance(contract, Contract):
+        raise TypeError(f"{_name(method)}.contract: got {contract!r}, expected a "
+                        "slidebench.methods.schema.Contract")
+    return contract
+
+
+def configure(schema: type[C], cfg: Mapping[str, Any] | None, device: str = "cpu") -> C:
+    """`schema` built from the `method` mapping of a run config, every key and value checked.
+
+    The mapping's `name` (which method) is dropped. The run's torch device goes into every
+    section that has a `device` field, whatever the yaml says. An unknown key or a wrong value
+    raises a ValueError naming `method` or `method.<section>` and the allowed keys or type.
+    """
+    mapping = {key: value for key, value in (cfg or {}).items() if key != "name"}
+    hints = typing.get_type_hints(schema)
+    for f in dataclasses.fields(schema):
+        section, raw = hints[f.name], mapping.get(f.name)
+        if _has_device(section) and (raw is None or isinstance(raw, Mapping)):
+            mapping[f.name] = {**(raw or {}), "device": device}
+    return build(schema, mapping, "method")
+
+
+def _name(method: Callable[..., Any]) -> str:
+    return getattr(method, "__qualname__", repr(method))
+
+
+def _has_device(annotation: Any) -> bool:
+    return (isinstance(annotation, type) and dataclasses.is_dataclass(annotation)
+            and any(f.name == "device" for f in dataclasses.fields(annotation)))
