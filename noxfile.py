@@ -158,9 +158,10 @@ def _reproduce(session: nox.Session, sweeps: tuple[str, ...], commands: tuple[st
 @shared_session
 def figures(session: nox.Session) -> None:
     """Redraw every figure, the statistics and paper/REPORT.md from the committed results
-    (results/mini; `-- --results results/paper` for another scale's)."""
+    (results/mini-legacy: runs of an older code version, see README; `-- --results results/mini`
+    for a fresh laptop-scale reproduction's)."""
     install(session)
-    shared_run(session, *FIGURES, "all", "--results", "results/mini", "--out", "paper",
+    shared_run(session, *FIGURES, "all", "--results", "results/mini-legacy", "--out", "paper",
                *session.posargs)
 
 

@@ -47,7 +47,7 @@ ABLATIONS: dict[str, tuple[str, ...]] = {
 SWEEPS = (COMPARISON, *ABLATIONS)
 DEFAULT_VARIANT = "default"
 ORACLE_FILE = "oracle.csv"
-DEFAULT_RESULTS = Path("results/mini")   # the figures' default: the committed runs' scale folder
+DEFAULT_RESULTS = Path("results/mini")   # the figures' default: where the scale=mini sweeps write
 
 
 def is_default_results(root: str | Path) -> bool:

@@ -24,7 +24,7 @@ from matplotlib.ticker import FuncFormatter
 from slidebench.figures import PROG
 from slidebench.figures.data import DEFAULT_RESULTS, METHOD_LABELS, METHODS, is_default_results
 
-PAPER = Path("paper")             # the committed figures, written from the default results/mini
+PAPER = Path("paper")             # the committed figures (nox -s figures)
 FORMATS = ("png", "pdf")
 DPI = 200
 ORACLE_STYLE: dict[str, Any] = {"color": "black", "linestyle": "--", "linewidth": 1.2}
@@ -86,8 +86,9 @@ def parser(command: str, description: str) -> argparse.ArgumentParser:
     COMMAND`."""
     p = argparse.ArgumentParser(prog=f"{PROG} {command}", description=description)
     p.add_argument("--results", type=Path, default=DEFAULT_RESULTS,
-                   help="results root: one scale's folder (default: results/mini, the committed "
-                        "runs; results/paper for the paper-budget ones)")
+                   help="results root: one scale's folder (default: results/mini, where the "
+                        "scale=mini sweeps write; results/paper for the paper's budget; "
+                        "results/mini-legacy, the committed runs of an older code version)")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (default: paper/ for the default results/mini, otherwise "
                         "the results root itself)")

@@ -1,0 +1,43 @@
+task: TidyEnv-B
+seed: 1
+device: cpu
+compile: true
+threads: 1
+run_dir: results/mini-legacy/comparison/sac/TidyEnv-B/default/seed1
+results_dir: results
+pretrained: null
+pretrain_only: false
+progress: false
+record: true
+record_pretrain_every: 50000
+record_eval_episodes: null
+method:
+  sac:
+    hidden: 64
+    lr: 0.0003
+    betas:
+    - 0.9
+    - 0.999
+    eps: 1.0e-08
+    batch_size: 128
+    gamma: 0.99
+    tau: 0.005
+    init_alpha: 0.1
+    target_entropy: null
+    log_std_bounds:
+    - -5.0
+    - 2.0
+    compile: false
+    device: cpu
+  stage:
+    replay_capacity: 20000
+    warmup: 1000
+    updates_per_step: 1
+    finetune_skills: true
+  name: sac
+budget:
+  pretrain_iters: 5000
+  target_iters: 5000
+  eval_every: 1000
+  eval_episodes: 10
+  checkpoint_every: 1000

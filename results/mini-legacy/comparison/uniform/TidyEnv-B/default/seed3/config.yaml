@@ -1,0 +1,89 @@
+task: TidyEnv-B
+seed: 3
+device: cpu
+compile: true
+threads: 1
+run_dir: results/mini-legacy/comparison/uniform/TidyEnv-B/default/seed3
+results_dir: results
+pretrained: results/mini-legacy/comparison/uniform/TidyEnv/default/seed3/skills.pt
+pretrain_only: false
+progress: false
+record: true
+record_pretrain_every: 50000
+record_eval_episodes: null
+method:
+  sac:
+    hidden: 64
+    lr: 0.0003
+    betas:
+    - 0.9
+    - 0.999
+    eps: 1.0e-08
+    batch_size: 128
+    gamma: 0.99
+    tau: 0.005
+    init_alpha: 0.1
+    target_entropy: null
+    log_std_bounds:
+    - -5.0
+    - 2.0
+    compile: false
+    device: cpu
+  dqn:
+    hidden: 64
+    lr: 0.0003
+    betas:
+    - 0.9
+    - 0.999
+    eps: 1.0e-08
+    batch_size: 128
+    gamma: 0.99
+    tau: 0.005
+    epsilon_start: 1.0
+    epsilon_end: 0.05
+    epsilon_decay_steps: 2000
+    huber_delta: 1.0
+    compile: false
+    device: cpu
+  generator_learner:
+    hidden: 64
+    lr: 0.0003
+    betas:
+    - 0.9
+    - 0.999
+    batch_size: 128
+    target_entropy: 3.0
+    initial_alpha: 1.0
+    alpha_lr: 0.0003
+    use_inter_skill_diversity: true
+    use_intra_skill_diversity: true
+    use_feasibility: true
+    baseline: skill_mean
+    baseline_rate: 0.05
+    importance_clip: 2.0
+    device: cpu
+    eps: 1.0e-08
+  discriminator:
+    hidden: 64
+    lr: 0.0003
+    betas:
+    - 0.9
+    - 0.999
+    batch_size: 128
+    device: cpu
+    eps: 1.0e-08
+  stage:
+    replay_capacity: 20000
+    warmup: 1000
+    updates_per_step: 1
+    finetune_skills: true
+  name: uniform
+  n_skills: 64
+  gamma: 0.99
+  episode_buffer: 1024
+budget:
+  pretrain_iters: 5000
+  target_iters: 5000
+  eval_every: 1000
+  eval_episodes: 10
+  checkpoint_every: 1000
