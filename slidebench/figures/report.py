@@ -574,7 +574,9 @@ def main(argv: list[str] | None = None) -> int:
     oracle = data.require_oracle(args.results)
     text = build(frame, oracle, args.results, sweeps_dir=args.sweeps,
                  allow_missing=args.allow_missing,
-                 spotcheck=spotcheck.section(args.spotcheck, spotcheck.oracle_returns(oracle)))
+                 spotcheck=spotcheck.section(args.spotcheck, spotcheck.oracle_returns(oracle), [
+                     p.relative_to(args.out).as_posix()
+                     for p in sorted((args.out / "spotcheck").glob("*.[pg][ni][gf]"))]))
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "REPORT.md"
     path.write_text(text)

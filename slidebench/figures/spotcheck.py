@@ -10,7 +10,7 @@ tests: every comparison says so, and a claim whose runs are not complete says "n
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -148,8 +148,10 @@ def claim_lines(table: pd.DataFrame, oracle: Mapping[str, float]) -> list[str]:
     return out
 
 
-def section(folder: Path = FOLDER, oracle: Mapping[str, float] | None = None) -> str:
-    """The "Paper-budget spot check" section's markdown ('' when the folder holds no run)."""
+def section(folder: Path = FOLDER, oracle: Mapping[str, float] | None = None,
+            images: Sequence[str] = ()) -> str:
+    """The "Paper-budget spot check" section's markdown ('' when the folder holds no run);
+    `images`: its figures, as paths relative to the report."""
     table = run_table(folder)
     if table.empty:
         return ""
@@ -170,6 +172,7 @@ def section(folder: Path = FOLDER, oracle: Mapping[str, float] | None = None) ->
         out += pretraining_lines(pretraining.summary(run, dists, source), row["task"]) + [""]
     out += ["The paper's target-task claims against this one seed:", "",
             *claim_lines(table, oracle or {}), ""]
+    out += [f"![{Path(image).stem}]({image})" for image in images]
     return "\n".join(out)
 
 
