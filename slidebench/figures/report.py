@@ -575,8 +575,8 @@ def main(argv: list[str] | None = None) -> int:
     text = build(frame, oracle, args.results, sweeps_dir=args.sweeps,
                  allow_missing=args.allow_missing,
                  spotcheck=spotcheck.section(args.spotcheck, spotcheck.oracle_returns(oracle), [
-                     p.relative_to(args.out).as_posix()
-                     for p in sorted((args.out / "spotcheck").glob("*.[pg][ni][gf]"))]))
+                     p.relative_to(args.out).as_posix() for ext in ("png", "gif")
+                     for p in sorted((args.out / "spotcheck").glob(f"*.{ext}"))]))
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "REPORT.md"
     path.write_text(text)
