@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import gzip
 import json
 import os
 from collections.abc import Iterator, Mapping
@@ -113,6 +114,27 @@ def complete_lines(path: Path) -> list[str]:
         return []
     lines = text.split("\n")
     return [line for line in lines[:-1] if line]   # the last piece has no newline yet
+
+
+METRICS_ARCHIVE = "metrics.jsonl.gz"
+"""How results/ in git keeps a finished paper-budget run's metrics.jsonl (~40 MB of JSON per 500k
+pre-training iterations, ~4 MB compressed); `metrics_file` finds either."""
+
+
+def metrics_file(path: Path) -> Path | None:
+    """A run directory's metrics.jsonl, else its gzip archive, else None."""
+    for name in ("metrics.jsonl", METRICS_ARCHIVE):
+        if (path / name).is_file():
+            return path / name
+    return None
+
+
+def read_text(file: Path) -> str:
+    """A text file's content, decompressed when its name ends in .gz."""
+    if file.suffix == ".gz":
+        with gzip.open(file, "rt") as f:
+            return f.read()
+    return file.read_text()
 
 
 def read_eval(path: Path) -> pd.DataFrame:

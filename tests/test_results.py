@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gzip
 import json
 import subprocess
 import sys
@@ -127,3 +128,13 @@ def test_read_eval_types(tmp_path: Path) -> None:
     frame = results.read_eval(path)
     assert isinstance(frame, pd.DataFrame) and frame.episodes.dtype == "int64"
     assert results.read_eval(tmp_path / "nothing").empty
+
+
+def test_a_runs_metrics_are_read_plain_or_from_their_gzip_archive(tmp_path: Path) -> None:
+    assert results.metrics_file(tmp_path) is None
+    text = '{"phase": "pretrain", "iteration": 20}\n'
+    with gzip.open(tmp_path / results.METRICS_ARCHIVE, "wt") as f:
+        f.write(text)
+    assert results.read_text(results.metrics_file(tmp_path)) == text
+    (tmp_path / "metrics.jsonl").write_text(text + text)       # a live file wins over an archive
+    assert results.read_text(results.metrics_file(tmp_path)) == text + text

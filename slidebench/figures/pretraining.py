@@ -41,6 +41,7 @@ from matplotlib.ticker import FuncFormatter
 from scipy import stats
 from torch.distributions import Categorical
 
+from slidebench import results
 from slidebench.envs.registry import family_of
 from slidebench.envs.spec import TaskSpace, task_space
 from slidebench.figures import PROG
@@ -84,7 +85,7 @@ def read_metrics(path: Path) -> pd.DataFrame:
     """The pre-training rows of metrics.jsonl. A line that is not JSON is dropped: a live run
     appends to the file, so its last line may be cut off mid-write."""
     rows = []
-    for line in path.read_text().splitlines():
+    for line in results.read_text(path).splitlines():
         try:
             rows.append(json.loads(line))
         except json.JSONDecodeError:
@@ -97,10 +98,11 @@ def read_metrics(path: Path) -> pd.DataFrame:
 
 def read_run(path: Path) -> PretrainingRun:
     """The run at `path`; NotAPretrainingRun naming what is missing when it is not one."""
-    metrics, config = path / "metrics.jsonl", path / "config.yaml"
-    for needed in (metrics, config):
-        if not needed.is_file():
-            raise NotAPretrainingRun(f"{path}: no {needed.name} (not a run directory)")
+    metrics, config = results.metrics_file(path), path / "config.yaml"
+    if metrics is None:
+        raise NotAPretrainingRun(f"{path}: no metrics.jsonl (not a run directory)")
+    if not config.is_file():
+        raise NotAPretrainingRun(f"{path}: no config.yaml (not a run directory)")
     cfg = yaml.safe_load(config.read_text()) or {}
     method = cfg.get("method") or {}
     name = str(method.get("name", "?"))

@@ -29,13 +29,16 @@ BASELINES = ("sac", "hrl", "uniform")
 def _last_iteration(path: Path, phase: str) -> int:
     """The last logged iteration of `phase` in a run's metrics.jsonl (0 if none), read from the
     end: a paper-budget pre-training logs ~25k lines."""
-    metrics = path / "metrics.jsonl"
-    if not metrics.is_file():
+    metrics = results.metrics_file(path)
+    if metrics is None:
         return 0
-    with metrics.open("rb") as f:
-        f.seek(0, 2)
-        f.seek(max(0, f.tell() - 65536))
-        lines = f.read().decode(errors="replace").splitlines()
+    if metrics.suffix == ".gz":
+        lines = results.read_text(metrics).splitlines()
+    else:
+        with metrics.open("rb") as f:
+            f.seek(0, 2)
+            f.seek(max(0, f.tell() - 65536))
+            lines = f.read().decode(errors="replace").splitlines()
     for line in reversed(lines):
         try:
             row = json.loads(line)
