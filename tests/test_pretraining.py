@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 import pytest
 import torch
 import yaml
@@ -165,3 +166,8 @@ def test_a_run_dir_without_metrics_or_without_a_generator_is_one_line_and_exit_2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and message in err, err
         assert not list(path.glob("pretraining-*"))
+
+
+def test_episode_lengths_come_from_the_steps_between_logged_episodes() -> None:
+    metrics = pd.DataFrame({"iteration": [20, 40, 60, 80, 85, 90, 95, 100, 105, 110]})
+    assert pretraining.episode_lengths(metrics, fraction=0.2) == {"first": 20.0, "last": 5.0}

@@ -241,6 +241,16 @@ def concentration(dists: SkillDistributions, names: Sequence[str]) -> dict[str, 
     return out
 
 
+def episode_lengths(metrics: pd.DataFrame, fraction: float = 0.1) -> dict[str, float]:
+    """Mean episode length in steps over the first and the last `fraction` of the logged
+    episodes. Each row is logged at an episode's end, so the step between consecutive rows'
+    iterations is that episode's length; under the horizon means episodes ended early (a table
+    collision terminates one)."""
+    lengths = metrics["iteration"].diff().fillna(metrics["iteration"].iloc[0]).to_numpy()
+    k = max(1, int(len(lengths) * fraction))
+    return {"first": float(lengths[:k].mean()), "last": float(lengths[-k:].mean())}
+
+
 def summary(run: PretrainingRun, dists: SkillDistributions, source: str) -> dict[str, Any]:
     """The figure's numbers: the run, the trends' last bin, per skill and per parameter the
     generator at the end, and the headline concentration per GROUPS entry."""
@@ -266,6 +276,7 @@ def summary(run: PretrainingRun, dists: SkillDistributions, source: str) -> dict
                                   "uniform_mean": float(ref.mean[p.name][0])}
     groups = {g: [p.name for p in space.parameters if group_of(p.name) == g] for g in GROUPS}
     return {
+        "episode_length": episode_lengths(run.metrics),
         "run_dir": str(run.path), "family": run.family, "method": run.method,
         "generator": run.generator, "source": source, "n_skills": run.n_skills,
         "target_entropy": run.target_entropy, "max_entropy": max_entropy(space),

@@ -91,6 +91,11 @@ def pretraining_lines(summary: Mapping[str, Any], family: str) -> list[str]:
              f"- skills' SAC α {last['skill/alpha']:.1e}, policy entropy {last['skill/entropy']:.2f}",
              f"- feasibility: mean episode return {last['return']:.4f} over the last 1% of "
              "pre-training"]
+    if "episode_length" in summary:
+        first, final = summary["episode_length"]["first"], summary["episode_length"]["last"]
+        lines.append(f"- mean episode length {first:.1f} steps over the first 10% of the episodes, "
+                     f"{final:.1f} over the last 10% (the horizon is 20; a table collision ends "
+                     "an episode early)")
     if cats:
         lines.append(f"- object categories per skill: mean max p(value | z) {cats['mean_max_p']:.2f} "
                      f"against the uniform's {cats['uniform_max_p']:.2f}; "
