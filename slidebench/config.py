@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import re
 import types
 import typing
 from collections.abc import Mapping, Sequence
@@ -18,6 +19,9 @@ from typing import Any, Literal, TypeVar
 import yaml
 
 T = TypeVar("T")
+FOLDER_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.]*$")
+"""A name that becomes one folder of the results layout (a scale, a variant): no "..", no "."
+or hidden folder, no separator."""
 
 
 class UniqueKeyLoader(yaml.SafeLoader):

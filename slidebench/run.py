@@ -42,7 +42,7 @@ from tqdm import tqdm
 
 import slidebench.conf  # noqa: F401  (registers the learner config nodes)
 from slidebench import methods, results
-from slidebench.config import build
+from slidebench.config import FOLDER_NAME, build
 from slidebench.envs.registry import env_names, family_of
 from slidebench.envs.spec import targets
 from slidebench.envs.tabletop import EPISODE_STEPS
@@ -57,7 +57,6 @@ CONF = Path(__file__).resolve().parent / "conf"
 TOP_LEVEL = {"method", "budget", "scale", "task", "seed", "device", "compile", "threads", "run_dir",
              "results_dir", "pretrained", "pretrain_only", "progress", "record",
              "record_pretrain_every", "record_eval_episodes"}
-_FOLDER = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
 
 
 def atomic_write(path: Path, data: bytes | Callable[[BinaryIO], object]) -> None:
@@ -118,9 +117,9 @@ def validate(cfg: Mapping[str, Any]) -> tuple[Budget, Path]:
     if pretrain_only and not (pretrains and budget.pretrain_iters > 0 and cfg["pretrained"] is None):
         raise ValueError(f"pretrain_only: method {cfg['method']['name']!r} has no pre-training stage "
                          "here (it needs pretrains, budget.pretrain_iters > 0 and no pretrained)")
-    if not isinstance(cfg["scale"], str) or not _FOLDER.match(cfg["scale"]):
+    if not isinstance(cfg["scale"], str) or not FOLDER_NAME.match(cfg["scale"]):
         raise ValueError(f"scale: got {cfg['scale']!r}, expected a profile name (a folder name: "
-                         "letters, digits, _ . -), as slidebench/conf/scale/*.yaml set it")
+                         "letters, digits, _ and .), as slidebench/conf/scale/*.yaml set it")
     for key in ("results_dir", "run_dir"):
         blocked = _file_on_path(cfg[key])
         if blocked is not None:

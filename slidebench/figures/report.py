@@ -50,7 +50,7 @@ import numpy as np
 import pandas as pd
 import yaml
 
-from slidebench.figures import data, spotcheck, stats, summary
+from slidebench.figures import data, stats, summary
 from slidebench.figures.data import ABLATION_TASK, ABLATIONS, COMPARISON, TARGETS
 from slidebench.figures.plotting import method_label, parse
 from slidebench.figures.stats import Interval
@@ -566,6 +566,7 @@ def build(frame: pd.DataFrame, oracle: pd.DataFrame, root: str | Path, *,
 
 def main(argv: list[str] | None = None) -> int:
     """`python -m slidebench.figures report`: write paper/REPORT.md."""
+    from slidebench.figures import spotcheck  # it reads this module's rules: imported here
     args = parse("report", __doc__.splitlines()[0], argv, lambda p: p.add_argument(
         "--spotcheck", type=Path, default=spotcheck.FOLDER,
         help="the paper-budget spot check's sweep folder, reported in its own section when it "

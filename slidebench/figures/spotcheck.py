@@ -19,9 +19,9 @@ import yaml
 
 from slidebench import results
 from slidebench.figures import pretraining, stats
+from slidebench.figures.report import COMPETITIVE_GAP  # claim 2's rule, with one seed
 
 FOLDER = Path("results/paper/spotcheck")
-COMPETITIVE_GAP = 0.25     # as report.py's claim 2: SAC within 0.25 of the oracle's return of SLIDE
 MULTI_MODE, SINGLE_MODE = "PushEnv-A", "PushEnv-B"
 BASELINES = ("sac", "hrl", "uniform")
 

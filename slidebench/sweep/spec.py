@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,7 +16,7 @@ from typing import Any
 
 import yaml
 
-from slidebench.config import UniqueKeyLoader, build, check_keys
+from slidebench.config import FOLDER_NAME, UniqueKeyLoader, build, check_keys
 
 LAUNCHERS = ("local", "slurm", "debug")
 FILE_KEYS = ("description", "methods", "tasks", "seeds", "axes", "overrides", "defaults")
@@ -27,7 +26,6 @@ GRID_KEYS = ("methods", "tasks", "seeds", "variants")
 RESERVED = {"task": "tasks=[...]", "seed": "seeds=[...]", "method": "methods=[...]",
             "run_dir": "results_dir=PATH", "results_dir": "results_dir=PATH",
             "pretrained": None, "pretrain_only": None, "progress": None, "scale": "scale=NAME"}
-_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.]*$")   # a folder name: no "..", "." or hidden
 
 
 _MAY_BE_ZERO = ("max_parallel", "max_num_timeout", "signal_delay_s", "mem_gb")
@@ -180,7 +178,7 @@ def _variants(where: str, axes: Any) -> dict[str, tuple[str, ...]]:
             raise SweepError(f"{where}.{axis}: expected a non-empty mapping variant -> [overrides], "
                              f"got {options!r}")
         for name in options:
-            if not isinstance(name, str) or not _NAME.match(name):
+            if not isinstance(name, str) or not FOLDER_NAME.match(name):
                 raise SweepError(f"{where}.{axis}: variant name {name!r} must be letters, digits, "
                                  "'_' or '.', not starting with '.' (it names a results folder)")
         levels.append([(name, _overrides(f"{where}.{axis}.{name}", ov)) for name, ov in options.items()])
