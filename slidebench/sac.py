@@ -66,6 +66,13 @@ class SACConfig(NetworkConfig):
     that outweighs per-step distance rewards of a few centimetres until alpha has decayed)."""
     target_entropy: float | None = None
     """Entropy the temperature is tuned towards; None means -act_dim (SAC paper, v2)."""
+    entropy_reward: bool = False
+    """Add the entropy bonus -alpha * log pi(a'|s') to the critic's target (the SAC paper) or
+    keep it in the actor's loss only (our choice, as in Yu, Zhang & Xu 2022, "Do you need the
+    entropy reward (in practice)?"). At the target entropy -act_dim the bonus is negative every
+    step, so with task rewards near 0 it pays a skill to end its episode by colliding with the
+    table (terminal, paper "Experiments"): SLIDE's 500k PushEnv pre-training with it on shrank
+    the mean episode from 20 steps to 4.7 (README, "Paper-budget spot check")."""
     log_std_bounds: tuple[float, float] = (-5.0, 2.0)
     """Range the actor's log-std is squashed into with a tanh (CleanRL's values)."""
     compile: bool = False
@@ -478,7 +485,8 @@ class SACLearner:
             next_action, next_log_prob = self._sample(actor_p, next_obs, onehot, noise[0])
             target_p = self._critics.unflatten(target)
             tq1, tq2 = self._q(target_p, *self._features(target_p, next_obs), next_action, onehot)
-            y = soft_target(reward, discount, tq1, tq2, next_log_prob, alpha, cfg.gamma)
+            backup_alpha = alpha if cfg.entropy_reward else torch.zeros_like(alpha)
+            y = soft_target(reward, discount, tq1, tq2, next_log_prob, backup_alpha, cfg.gamma)
 
         f1, f2 = self._features(critic_p, obs)
         q1, q2 = self._q(critic_p, f1, f2, action, onehot)

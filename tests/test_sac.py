@@ -332,3 +332,43 @@ def test_action_bounds_map_the_policy_range_onto_the_envs() -> None:
         for name, value in plain.state_dict()[key].items():
             torch.testing.assert_close(bounded.state_dict()[key][name], value, rtol=0, atol=1e-6)
             assert torch.equal(untouched.state_dict()[key][name], value)   # [-1, 1]: bit for bit
+
+
+class PointAboveFloor(PointReach):
+    """PointReach without a reward: falling below z = -0.45 ends the episode (a table collision)."""
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool]:
+        obs, _, truncated = super().step(action)
+        return obs, 0.0, truncated or bool(self.pos[2] < -0.45)
+
+
+def _episode_length_after_training(cfg: SACConfig, env_steps: int = 2500, seed: int = 0) -> float:
+    """Mean length of the stochastic policy's last 20 training episodes in PointAboveFloor."""
+    rng = np.random.default_rng(seed)
+    env, learner = PointAboveFloor(rng), SACLearner(LAYOUT, 3, 0, cfg, seed=seed)
+    replay = ReplayBuffer(env_steps, LAYOUT.flat_dim, 3)
+    obs, lengths = env.reset(), []
+    for step in range(env_steps):
+        action = learner.act(obs, None, deterministic=False) if step >= 300 else rng.uniform(-1, 1, 3)
+        next_obs, _, done = env.step(action)
+        collided = done and env.t < HORIZON
+        replay.add(obs, action, 0.0, next_obs, terminated=collided)
+        obs = next_obs
+        if done:
+            lengths.append(env.t)
+            obs = env.reset()
+        if step >= 300:
+            learner.update(replay.sample(cfg.batch_size, rng))
+    return float(np.mean(lengths[-20:]))
+
+
+@pytest.mark.slow
+def test_the_entropy_bonus_in_the_critic_pays_for_ending_episodes() -> None:
+    """With no task reward, a negative soft reward (entropy at its target -|A|) makes a terminal
+    collision the best action; kept out of the critic's target, ending early earns nothing.
+    The log-std bound keeps the entropy negative from the first update, where a long run's
+    entropy sits (-3.1 at the end of SLIDE's PushEnv pre-training)."""
+    base = dict(hidden=32, batch_size=64, lr=1e-3, init_alpha=0.5, log_std_bounds=(-5.0, -2.0))
+    with_bonus = _episode_length_after_training(SACConfig(**base, entropy_reward=True))
+    without = _episode_length_after_training(SACConfig(**base, entropy_reward=False))
+    assert with_bonus < 0.6 * HORIZON < without, (with_bonus, without)
