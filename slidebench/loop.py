@@ -18,18 +18,10 @@ from typing import Any, Protocol
 import dm_env
 import numpy as np
 
+from slidebench.core import EnvInfo, Episode, EpisodeContext, ObsLayout, ParamsChoice, Phase, Transition
 from slidebench.envs.registry import family_of, make_env
 from slidebench.envs.tabletop import EPISODE_STEPS, TabletopEnvironment
-from slidebench.methods.protocol import (
-    EnvInfo,
-    Episode,
-    EpisodeContext,
-    Method,
-    ParamsChoice,
-    Phase,
-    Transition,
-)
-from slidebench.nets import ObsLayout
+from slidebench.methods.protocol import Method
 
 
 @dataclass(frozen=True)

@@ -43,14 +43,15 @@ from tqdm import tqdm
 import slidebench.conf  # noqa: F401  (registers the learner config nodes)
 from slidebench import methods, results
 from slidebench.config import FOLDER_NAME, build
+from slidebench.core import EnvInfo
 from slidebench.envs.registry import env_names, family_of
 from slidebench.envs.spec import targets
 from slidebench.envs.tabletop import EPISODE_STEPS
+from slidebench.learners.flat import compile_fallbacks
 from slidebench.loop import Budget, Loop
-from slidebench.methods.protocol import EnvInfo, Method
+from slidebench.methods.protocol import Method
 from slidebench.methods.schema import config_of, configure
 from slidebench.record import Recorder, check_record_config, recorder_from_config
-from slidebench.sac import compile_fallbacks
 
 EVAL_COLUMNS = ("iteration", "average_return", "std_return", "episodes")
 CONF = Path(__file__).resolve().parent / "conf"

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from slidebench.methods.protocol import EnvInfo, Episode, Phase, Transition
+from slidebench.core import EnvInfo, Episode, Phase, Transition
 
 
 class ExampleRandom:

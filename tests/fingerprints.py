@@ -34,9 +34,18 @@ METHODS = sorted(name for name, cls in methods.methods().items()
                  if cls.__module__.startswith(f"{methods.__name__}."))
 
 
+def _cpu_flags() -> str:
+    """A short digest of the CPU's feature flags (Linux), so another CPU generation is another
+    platform even where torch picks the same kernels."""
+    cpuinfo = Path("/proc/cpuinfo")
+    flags = next((line for line in cpuinfo.read_text().splitlines() if line.startswith("flags")),
+                 "") if cpuinfo.is_file() else ""
+    return hashlib.sha256(" ".join(sorted(flags.split(":")[-1].split())).encode()).hexdigest()[:8]
+
+
 def platform() -> str:
     """What the bytes of a run depend on besides the code: CPU kernels and library versions."""
-    return (f"cpu={torch.backends.cpu.get_cpu_capability()} torch={torch.__version__} "
+    return (f"cpu={torch.backends.cpu.get_cpu_capability()}/{_cpu_flags()} torch={torch.__version__} "
             f"mujoco={mujoco.__version__} numpy={np.__version__}")
 
 

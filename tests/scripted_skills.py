@@ -13,12 +13,13 @@ from typing import Any
 import dm_env
 import numpy as np
 
-from slidebench.dqn import DQNConfig
+from slidebench.core import Transition
 from slidebench.envs.registry import make_env
 from slidebench.envs.tabletop import N_SLOTS, TabletopEnvironment
-from slidebench.hierarchy import SkillHierarchy, StageConfig
+from slidebench.learners.dqn import DQNConfig
 from slidebench.loop import env_info
-from slidebench.methods.protocol import Transition
+from slidebench.methods.hierarchy import SkillHierarchy
+from slidebench.methods.schema import StageConfig
 
 
 class ScriptedSkills:

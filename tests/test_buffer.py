@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from slidebench.buffer import ReplayBuffer
+from slidebench.learners.buffer import ReplayBuffer
 
 OBS, ACT = 4, 2
 

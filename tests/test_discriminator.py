@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 import torch
 
-from slidebench.discriminator import (
+from slidebench.core import ObsLayout
+from slidebench.learners.discriminator import (
     DiscriminatorConfig,
     DiscriminatorLearner,
     discriminator_loss,
     skill_log_prob,
 )
-from slidebench.nets import ObsLayout
-from slidebench.trajectories import TrajectoryBuffer, discounted_return
+from slidebench.learners.trajectories import TrajectoryBuffer, discounted_return
 
 torch.set_num_threads(1)
 

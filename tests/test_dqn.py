@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import torch
 
-from slidebench.buffer import ReplayBuffer
-from slidebench.dqn import DQNConfig, DQNLearner, double_dqn_target, linear_epsilon
-from slidebench.nets import ObsLayout
+from slidebench.core import ObsLayout
+from slidebench.learners.buffer import ReplayBuffer
+from slidebench.learners.dqn import DQNConfig, DQNLearner, double_dqn_target, linear_epsilon
 
 LAYOUT = ObsLayout(gripper_dim=3, n_slots=1, object_dim=2)
 # Small nets and a faster target keep each learning test at a few seconds.

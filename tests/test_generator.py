@@ -10,7 +10,7 @@ import torch
 from scipy import stats
 
 from slidebench.envs.spec import Parameter, TaskSpace, families, task_space
-from slidebench.generator import (
+from slidebench.learners.generator import (
     GeneratorConfig,
     GeneratorLearner,
     TaskGenerator,

@@ -16,9 +16,9 @@ import pandas as pd
 import pytest
 from scripted_skills import run_hierarchy
 
-from slidebench.dqn import DQNConfig
 from slidebench.envs.registry import make_env
-from slidebench.hierarchy import StageConfig
+from slidebench.learners.dqn import DQNConfig
+from slidebench.methods.schema import StageConfig
 
 pytestmark = pytest.mark.slow      # a 10k-step target stage (~2 min)
 ORACLE = Path(__file__).resolve().parents[1] / "results" / "oracle.csv"

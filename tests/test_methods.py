@@ -26,6 +26,7 @@ import torch
 
 import slidebench.loop as loop_module
 from slidebench import methods
+from slidebench.core import ObsLayout
 from slidebench.methods.dads import (
     DadsReward,
     RunningMoments,
@@ -40,7 +41,6 @@ from slidebench.methods.diayn import DiaynReward, StateDiscriminatorConfig, diay
 from slidebench.methods.schema import Contract, MethodConfig, config_of, configure, contract_of
 from slidebench.methods.slide import Slide
 from slidebench.methods.uniform import Uniform
-from slidebench.nets import ObsLayout
 from slidebench.run import run
 
 CONF = Path(methods.__file__).resolve().parents[1] / "conf" / "method"

@@ -6,7 +6,7 @@ from __future__ import annotations
 import torch
 from torch.func import functional_call
 
-from slidebench.nets import mlp, mlp_on_parts
+from slidebench.learners.nets import mlp, mlp_on_parts
 
 
 def test_mlp_on_parts_equals_the_mlp_on_the_concatenation() -> None:

@@ -21,7 +21,7 @@ import yaml
 from slidebench.envs.spec import task_space
 from slidebench.figures import __main__ as cli
 from slidebench.figures import pretraining
-from slidebench.generator import TaskGenerator, max_entropy
+from slidebench.learners.generator import TaskGenerator, max_entropy
 from slidebench.run import run
 
 TINY = ["budget.pretrain_iters=200", "budget.checkpoint_every=100", "pretrain_only=true",

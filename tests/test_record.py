@@ -21,11 +21,10 @@ from mcap_protobuf.decoder import DecoderFactory
 
 from slidebench import make_env, methods
 from slidebench.bench import record as bench
+from slidebench.core import EnvInfo, Episode, EpisodeContext, ObsLayout, Phase, Transition
 from slidebench.envs.objects import CATEGORY_RGBA
 from slidebench.figures import fig5
 from slidebench.loop import run_episode
-from slidebench.methods.protocol import EnvInfo, Episode, EpisodeContext, Phase, Transition
-from slidebench.nets import ObsLayout
 from slidebench.record import Recorder, RunInfo, Schedule, read_episodes
 from slidebench.record.replay import SceneRestorer, main, render_episode, write_frames
 from slidebench.run import run

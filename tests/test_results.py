@@ -138,3 +138,12 @@ def test_a_runs_metrics_are_read_plain_or_from_their_gzip_archive(tmp_path: Path
     assert results.read_text(results.metrics_file(tmp_path)) == text
     (tmp_path / "metrics.jsonl").write_text(text + text)       # a live file wins over an archive
     assert results.read_text(results.metrics_file(tmp_path)) == text + text
+
+
+def test_reading_results_loads_neither_mujoco_nor_torch() -> None:
+    """The figures and the sweep's status tables import this module on machines (a laptop, a login
+    node) where loading the simulator and torch would be seconds for nothing."""
+    code = ("import sys, slidebench.results\n"
+            "print(sorted(m for m in ('mujoco', 'dm_control', 'torch') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout

@@ -8,15 +8,18 @@ import os
 import shutil
 from collections.abc import Callable
 from functools import partial
+from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
-from slidebench.buffer import ReplayBuffer
-from slidebench.nets import ObsLayout
-from slidebench.sac import SACConfig, SACLearner, adam_scalars, adam_step, squashed_gaussian
+from slidebench.core import ObsLayout
+from slidebench.learners.buffer import ReplayBuffer
+from slidebench.learners.flat import adam_scalars, adam_step
+from slidebench.learners.sac import SACConfig, SACLearner, squashed_gaussian
 
+ROOT = Path(__file__).resolve().parents[1]
 LAYOUT = ObsLayout(gripper_dim=3, n_slots=1, object_dim=2)
 GOALS = np.array([[0.5, -0.5, 0.3], [-0.5, 0.5, -0.3]], np.float32)
 HORIZON = 15
@@ -271,24 +274,25 @@ def test_compiled_graphs_go_to_the_checkout_cache_unless_the_user_chose_one(
     value must not keep the kernels out of the checkout's .cache/inductor."""
     from torch._inductor.runtime.cache_dir_utils import default_cache_dir
 
-    from slidebench import sac
+    from slidebench.learners import flat
 
+    assert flat._INDUCTOR_CACHE.parents[1] / "pyproject.toml" == ROOT / "pyproject.toml"
     for preset in (None, default_cache_dir()):
         if preset is None:
             monkeypatch.delenv("TORCHINDUCTOR_CACHE_DIR", raising=False)
         else:
             monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", preset)
-        sac.CompiledOrEager(lambda x: x, compile=True)
-        assert os.environ["TORCHINDUCTOR_CACHE_DIR"] == str(sac._INDUCTOR_CACHE)
+        flat.CompiledOrEager(lambda x: x, compile=True)
+        assert os.environ["TORCHINDUCTOR_CACHE_DIR"] == str(flat._INDUCTOR_CACHE)
     monkeypatch.setenv("TORCHINDUCTOR_CACHE_DIR", "/somewhere/of/my/own")
-    sac.CompiledOrEager(lambda x: x, compile=True)
+    flat.CompiledOrEager(lambda x: x, compile=True)
     assert os.environ["TORCHINDUCTOR_CACHE_DIR"] == "/somewhere/of/my/own"
 
 
 def test_a_failed_compile_runs_eagerly_and_is_recorded(monkeypatch: pytest.MonkeyPatch) -> None:
     """No C++ compiler, an unsupported op: the learner keeps working eagerly, warns, and the run
     can record it (eager and compiled runs differ in float rounding)."""
-    from slidebench import sac
+    from slidebench.learners import flat
 
     def broken(fn, **_kw):
         def call(*_args):
@@ -296,12 +300,12 @@ def test_a_failed_compile_runs_eagerly_and_is_recorded(monkeypatch: pytest.Monke
         return call
 
     monkeypatch.setattr(torch, "compile", broken)
-    before = len(sac.compile_fallbacks())
-    add_one = sac.CompiledOrEager(lambda x: x + 1, compile=True)
+    before = len(flat.compile_fallbacks())
+    add_one = flat.CompiledOrEager(lambda x: x + 1, compile=True)
     with pytest.warns(RuntimeWarning, match="no C\\+\\+ compiler here"):
         assert float(add_one(torch.ones(1))) == 2.0
     assert not add_one.compiled and float(add_one(torch.ones(1))) == 2.0
-    new = sac.compile_fallbacks()[before:]
+    new = flat.compile_fallbacks()[before:]
     assert len(new) == 1 and "no C++ compiler here" in new[0]
 
 

@@ -28,7 +28,7 @@ from example_method import ExampleRandom
 from hydra.core.config_store import ConfigStore
 
 from slidebench import methods, results
-from slidebench.methods.protocol import EnvInfo, Episode, Phase
+from slidebench.core import EnvInfo, Episode, Phase
 from slidebench.methods.schema import MethodConfig
 from slidebench.sweep import launch, load_sweep
 from slidebench.sweep.__main__ import main, prepare

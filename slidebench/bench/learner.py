@@ -26,10 +26,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from slidebench.buffer import ReplayBuffer
-from slidebench.dqn import DQNConfig, DQNLearner
-from slidebench.nets import ObjectCentricEncoder, ObsLayout
-from slidebench.sac import SACConfig, SACLearner
+from slidebench.core import ObsLayout
+from slidebench.learners.buffer import ReplayBuffer
+from slidebench.learners.dqn import DQNConfig, DQNLearner
+from slidebench.learners.nets import ObjectCentricEncoder
+from slidebench.learners.sac import SACConfig, SACLearner
 
 LAYOUT = ObsLayout(gripper_dim=3, n_slots=3, object_dim=8)
 """PushEnv's observation layout."""

@@ -31,10 +31,9 @@ from typing import Any
 import numpy as np
 import yaml
 
+from slidebench.core import EpisodeContext, ObsLayout
 from slidebench.envs.registry import family_of, make_env
 from slidebench.loop import Budget, Loop, run_episode
-from slidebench.methods.protocol import EpisodeContext
-from slidebench.nets import ObsLayout
 from slidebench.record import Recorder, RunInfo, Schedule
 
 TARGET_OVERHEAD = 0.05

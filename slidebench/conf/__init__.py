@@ -15,12 +15,12 @@ from typing import Any
 
 from hydra.core.config_store import ConfigStore
 
-from slidebench.discriminator import DiscriminatorConfig
-from slidebench.dqn import DQNConfig
-from slidebench.generator import GeneratorConfig
-from slidebench.hierarchy import StageConfig
+from slidebench.learners.discriminator import DiscriminatorConfig
+from slidebench.learners.dqn import DQNConfig
+from slidebench.learners.generator import GeneratorConfig
+from slidebench.learners.sac import SACConfig
 from slidebench.methods import learner_configs
-from slidebench.sac import SACConfig
+from slidebench.methods.schema import StageConfig
 
 LEARNER_CONFIGS: dict[str, type] = {
     "sac": SACConfig, "dqn": DQNConfig, "generator": GeneratorConfig,

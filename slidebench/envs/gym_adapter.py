@@ -1,4 +1,7 @@
-"""Gymnasium view of the dm_env environments, registered as `slidebench/<Name>-v0`."""
+"""Gymnasium view of the dm_env environments, registered as `slidebench/<Name>-v0`.
+
+Registering reads the task-parameter spec only; MuJoCo and dm_control load when an env is made.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +11,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from slidebench.envs.registry import env_names, make_env
+from slidebench.envs.spec import families, targets
 
 
 def _box(spec: Any) -> spaces.Box:
@@ -29,6 +32,8 @@ class GymEnv(gymnasium.Env):
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"]}
 
     def __init__(self, name: str, render_mode: str | None = None, **kwargs: Any) -> None:
+        from slidebench.envs.registry import make_env  # MuJoCo: only once an env is made
+
         self._env = make_env(name, **kwargs)
         self.metadata = {**GymEnv.metadata, "render_fps": 1.0 / self._env.control_timestep()}
         self.render_mode = render_mode
@@ -66,7 +71,7 @@ class GymEnv(gymnasium.Env):
 
 def register_all() -> None:
     """Register every family and target with Gymnasium (idempotent)."""
-    for name in env_names():
+    for name in [*families(), *targets()]:   # registry.env_names, without loading MuJoCo
         env_id = f"slidebench/{name}-v0"
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point="slidebench.envs.gym_adapter:GymEnv",

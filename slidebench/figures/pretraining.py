@@ -46,7 +46,7 @@ from slidebench.envs.registry import family_of
 from slidebench.envs.spec import TaskSpace, task_space
 from slidebench.figures import PROG
 from slidebench.figures.plotting import kilo, method_label, save
-from slidebench.generator import TaskGenerator, TruncatedUnitNormal, max_entropy
+from slidebench.learners.generator import TaskGenerator, TruncatedUnitNormal, max_entropy
 
 NAME = "pretraining"
 BIN_FRACTION = 0.01                # trends: means over bins of 1% of the logged iterations
@@ -136,7 +136,7 @@ def binned(frame: pd.DataFrame, fraction: float = BIN_FRACTION) -> pd.DataFrame:
 class SkillDistributions:
     """g(w|z) of K skills, per parameter: p(value | z) [K, n] for a categorical one, the mean and
     std [K] in the parameter's own unit for a continuous one, and H(w|z) [K] (nats, the
-    generator's units: slidebench/generator.py)."""
+    generator's units: slidebench/learners/generator.py)."""
 
     space: TaskSpace
     probs: dict[str, np.ndarray]

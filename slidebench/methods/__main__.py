@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from slidebench.methods import register
-from slidebench.methods.protocol import EnvInfo, Episode, ParamsChoice, Phase, Transition
+from slidebench.core import EnvInfo, Episode, ParamsChoice, Phase, Transition
 from slidebench.methods.schema import Contract, MethodConfig, configure
 
 
@@ -53,7 +53,7 @@ from slidebench.methods.schema import Contract, MethodConfig, configure
 class ${cls}Config(MethodConfig):
     """${name}'s settings: the keys of conf/method/${name}.yaml besides `name`. The shared `stage`
     section comes from MethodConfig; a learner section is a field typed by its config dataclass
-    (e.g. `sac: SACConfig = field(default_factory=SACConfig)`, from slidebench/sac.py)."""
+    (e.g. `sac: SACConfig = field(default_factory=SACConfig)`, from slidebench/learners/sac.py)."""
 
     spread: float = 1.0
     """Fraction of each action dimension's range the random actions cover, centred on its middle
@@ -115,7 +115,7 @@ CONFIG = string.Template('''\
 # `python -m slidebench.methods new ${name}`. Every key besides `name` is a field of ${cls}Config,
 # documented there; a key it does not have is an error before any compute.
 defaults:
-  - /learner/stage@stage   # replay and update schedule (slidebench/hierarchy.py); scale profiles set it
+  - /learner/stage@stage   # replay and update schedule (methods/schema.py); scale profiles set it
   - _self_
 
 name: ${name}

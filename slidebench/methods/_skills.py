@@ -1,6 +1,6 @@
 """Pieces shared by the method adapters: config sections, the SAC update schedule, skill methods.
 
-Every method is composed from the same learners (slidebench/sac.py, dqn.py, hierarchy.py); what
+Every method is composed from the same learners (slidebench/learners/sac.py, dqn.py, hierarchy.py); what
 differs is which reward the skills learn from before the target stage. This module holds the parts
 that would otherwise be retyped in every adapter:
 
@@ -30,13 +30,13 @@ import numpy as np
 import torch
 from torch import nn
 
-from slidebench.buffer import ReplayBuffer
-from slidebench.dqn import DQNConfig
-from slidebench.hierarchy import SkillHierarchy, StageConfig
-from slidebench.methods.protocol import EnvInfo, Episode, ParamsChoice, Phase, Transition
-from slidebench.methods.schema import Contract, MethodConfig
-from slidebench.nets import NetworkConfig
-from slidebench.sac import SACConfig, SACLearner
+from slidebench.core import EnvInfo, Episode, ParamsChoice, Phase, Transition
+from slidebench.learners.buffer import ReplayBuffer
+from slidebench.learners.dqn import DQNConfig
+from slidebench.learners.nets import NetworkConfig
+from slidebench.learners.sac import SACConfig, SACLearner
+from slidebench.methods.hierarchy import SkillHierarchy
+from slidebench.methods.schema import Contract, MethodConfig, StageConfig
 
 Batch = dict[str, torch.Tensor]
 
@@ -47,9 +47,9 @@ class HierarchyConfig(MethodConfig):
     DIAYN, DADS); its own config extends this with K and its objective's learners."""
 
     sac: SACConfig = field(default_factory=SACConfig)
-    """The skill policy pi_l(a|s,z) and its critics, trained by SAC (slidebench/sac.py)."""
+    """The skill policy pi_l(a|s,z) and its critics, trained by SAC (slidebench/learners/sac.py)."""
     dqn: DQNConfig = field(default_factory=DQNConfig)
-    """pi_h, the target stage's double DQN over the K skills (slidebench/dqn.py)."""
+    """pi_h, the target stage's double DQN over the K skills (slidebench/learners/dqn.py)."""
 
 
 def check_n_skills(k: int) -> int:

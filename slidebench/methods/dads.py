@@ -33,6 +33,8 @@ from typing import Any
 import torch
 from torch import nn
 
+from slidebench.core import EnvInfo, ObsLayout
+from slidebench.learners.nets import NetworkConfig, ObjectCentricEncoder, mlp
 from slidebench.methods import register
 from slidebench.methods._skills import (
     Batch,
@@ -41,9 +43,7 @@ from slidebench.methods._skills import (
     SkillMethod,
     check_n_skills,
 )
-from slidebench.methods.protocol import EnvInfo
 from slidebench.methods.schema import configure
-from slidebench.nets import NetworkConfig, ObjectCentricEncoder, ObsLayout, mlp
 
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 

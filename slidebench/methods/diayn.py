@@ -25,6 +25,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from slidebench.core import EnvInfo, ObsLayout
+from slidebench.learners.nets import NetworkConfig, ObjectCentricEncoder, mlp
 from slidebench.methods import register
 from slidebench.methods._skills import (
     Batch,
@@ -33,9 +35,7 @@ from slidebench.methods._skills import (
     SkillMethod,
     check_n_skills,
 )
-from slidebench.methods.protocol import EnvInfo
 from slidebench.methods.schema import configure
-from slidebench.nets import NetworkConfig, ObjectCentricEncoder, ObsLayout, mlp
 
 
 @dataclass(frozen=True)

@@ -12,9 +12,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from slidebench.core import EnvInfo
 from slidebench.methods import register
 from slidebench.methods._skills import HierarchyConfig, SkillMethod
-from slidebench.methods.protocol import EnvInfo
 from slidebench.methods.schema import configure
 
 

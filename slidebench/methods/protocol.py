@@ -8,73 +8,12 @@ Learning happens inside `observe` / `end_episode`; metrics come back as values.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass
-from typing import Any, Literal, Protocol, runtime_checkable
+from collections.abc import Mapping
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from slidebench.envs.spec import Params, TaskSpace
-from slidebench.nets import ObsLayout
-
-Phase = Literal["pretrain", "target"]
-ParamsChoice = Mapping[str, Any] | Callable[[np.random.Generator], Mapping[str, Any]] | None
-
-
-@dataclass(frozen=True)
-class EnvInfo:
-    """What a method may know about the task family before it acts."""
-
-    family: str
-    layout: ObsLayout
-    act_dim: int
-    action_low: np.ndarray
-    action_high: np.ndarray
-    space: TaskSpace
-    horizon: int
-    target_iters: int = 0
-    """Iterations of this run's target stage, for schedules set as a fraction of it (epsilon)."""
-    return_bound: float = math.inf
-    """The largest return any policy can collect in the target task (`TabletopTask.return_bound`):
-    a value estimate above it has diverged."""
-
-    @property
-    def action_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """(low, high) of the env's actions: `act` returns actions within them."""
-        return self.action_low, self.action_high
-
-
-@dataclass(frozen=True)
-class Transition:
-    """One environment step, observations flattened with `EnvInfo.layout`."""
-
-    obs: np.ndarray
-    action: np.ndarray
-    reward: float
-    next_obs: np.ndarray
-    terminated: bool      # discount 0 (table collision); a 20-step truncation is not terminal
-
-
-@dataclass(frozen=True)
-class Episode:
-    """A finished episode: obs [T+1, D], actions [T, A], rewards [T], and its task parameters."""
-
-    obs: np.ndarray
-    actions: np.ndarray
-    rewards: np.ndarray
-    params: Params
-    terminated: bool
-
-
-@dataclass(frozen=True)
-class EpisodeContext:
-    """Where an episode sits in a run, for observers such as the trajectory recorder."""
-
-    phase: Phase
-    iteration: int        # iterations of this phase done before the episode
-    evaluation: bool      # a greedy evaluation episode (not used for learning)
-    index: int            # episode number within its phase (training) or evaluation round
+from slidebench.core import Episode, ParamsChoice, Phase, Transition
 
 
 @runtime_checkable

@@ -13,11 +13,11 @@ from typing import Any
 
 import numpy as np
 
+from slidebench.core import EnvInfo, Episode, ParamsChoice, Phase, Transition
+from slidebench.learners.sac import SACConfig, SACLearner
 from slidebench.methods import register
 from slidebench.methods._skills import SACTrainer, refuse_skills
-from slidebench.methods.protocol import EnvInfo, Episode, ParamsChoice, Phase, Transition
 from slidebench.methods.schema import Contract, MethodConfig, configure
-from slidebench.sac import SACConfig, SACLearner
 
 
 @dataclass(frozen=True)
@@ -26,7 +26,7 @@ class SacConfig(MethodConfig):
     (`stage.finetune_skills` must stay true)."""
 
     sac: SACConfig = field(default_factory=SACConfig)
-    """The actor and critics, SLIDE's skill networks without the skill input (slidebench/sac.py)."""
+    """The actor and critics, SLIDE's skill networks without the skill input (slidebench/learners/sac.py)."""
 
 
 @register("sac")

@@ -23,9 +23,23 @@ from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
 from slidebench.config import build
-from slidebench.hierarchy import StageConfig
 
 C = TypeVar("C", bound="MethodConfig")
+
+
+@dataclass
+class StageConfig:
+    """Replay and update schedule shared by pre-training and the target stage."""
+
+    replay_capacity: int = 1_000_000
+    """Transitions kept per replay buffer; our choice: the paper's 500k/800k runs fit entirely."""
+    warmup: int = 1_000
+    """Steps before the first gradient update (actions are still taken by the policy); our choice,
+    SAC's usual random-exploration start scaled to 20-step episodes."""
+    updates_per_step: int = 1
+    """Gradient updates per environment step (Algorithm 1: one update per step)."""
+    finetune_skills: bool = True
+    """Finetune the skill policies on the target reward (paper, "Background"); off: frozen skills."""
 
 
 @dataclass(frozen=True)
@@ -35,7 +49,7 @@ class MethodConfig:
     does not use the schedule still accepts it. A method's own config extends this class."""
 
     stage: StageConfig = field(default_factory=StageConfig)
-    """The replay and update schedule of both stages (slidebench/hierarchy.py)."""
+    """The replay and update schedule of both stages."""
 
 
 @dataclass(frozen=True)

@@ -28,15 +28,15 @@ from typing import Any, Literal
 import numpy as np
 import torch
 
-from slidebench.discriminator import DiscriminatorConfig, DiscriminatorLearner
-from slidebench.generator import GeneratorConfig, GeneratorLearner
-from slidebench.hierarchy import SkillHierarchy, StageConfig
+from slidebench.core import EnvInfo, Episode, ParamsChoice, Phase, Transition
+from slidebench.learners.discriminator import DiscriminatorConfig, DiscriminatorLearner
+from slidebench.learners.generator import GeneratorConfig, GeneratorLearner
+from slidebench.learners.sac import SACLearner
+from slidebench.learners.trajectories import TrajectoryBuffer, discounted_return
 from slidebench.methods import register
 from slidebench.methods._skills import HierarchyConfig, SACTrainer, SkillActing, check_n_skills
-from slidebench.methods.protocol import EnvInfo, Episode, ParamsChoice, Phase, Transition
-from slidebench.methods.schema import Contract, configure
-from slidebench.sac import SACLearner
-from slidebench.trajectories import TrajectoryBuffer, discounted_return
+from slidebench.methods.hierarchy import SkillHierarchy
+from slidebench.methods.schema import Contract, StageConfig, configure
 
 
 @dataclass(frozen=True)
@@ -67,9 +67,9 @@ class SlideConfig(HierarchyConfig):
     the generator's recent tasks, where the whole 500k would tie each skill to tasks g has moved
     away from."""
     generator_learner: GeneratorConfig = field(default_factory=GeneratorConfig)
-    """The task generator g(w|z) (slidebench/generator.py); its batch_size also sets q's."""
+    """The task generator g(w|z) (slidebench/learners/generator.py); its batch_size also sets q's."""
     discriminator: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
-    """The task discriminator q(z|tau) (slidebench/discriminator.py)."""
+    """The task discriminator q(z|tau) (slidebench/learners/discriminator.py)."""
 
 
 @register("slide")

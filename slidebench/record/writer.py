@@ -41,8 +41,8 @@ from mcap.writer import CompressionType
 from mcap.writer import Writer as McapWriter
 from mcap_protobuf.schema import register_schema
 
+from slidebench.core import EpisodeContext
 from slidebench.envs.tabletop import TabletopEnvironment
-from slidebench.methods.protocol import EpisodeContext
 from slidebench.record import schema
 from slidebench.record.reader import RawMessage, raw_episodes
 from slidebench.record.scene import SceneLayout, TransformEncoder, scene_update

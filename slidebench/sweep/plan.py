@@ -25,10 +25,10 @@ from hydra.core.global_hydra import GlobalHydra
 from omegaconf import OmegaConf
 
 from slidebench import methods, results
+from slidebench.core import EnvInfo
 from slidebench.envs.registry import family_of, make_env
 from slidebench.envs.spec import targets
 from slidebench.loop import env_info
-from slidebench.methods.protocol import EnvInfo
 from slidebench.run import validate
 from slidebench.sweep.spec import GRID_KEYS, Sweep, SweepError
 

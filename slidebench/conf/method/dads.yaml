@@ -3,7 +3,7 @@
 #   r = log q(s'|s,z) - log((1/K) sum_i q(s'|s,z_i))  (all K skills: the exact marginal),
 # with a learnt skill-dynamics model q, then SLIDE's target stage (DQN over K skills, finetuned).
 # Learner sections come from their config dataclasses (defaults and sources documented there:
-# slidebench/sac.py, dqn.py, hierarchy.py; the skill-dynamics model q(s'|s,z) is
+# slidebench/learners/sac.py, dqn.py, hierarchy.py; the skill-dynamics model q(s'|s,z) is
 # SkillDynamicsConfig in slidebench/methods/dads.py: a unit-variance Gaussian over the standardised
 # s' - s as DADS's fix_variance/normalize_data, the SLIDE paper's widths and Adam).
 defaults:

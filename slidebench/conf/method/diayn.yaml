@@ -2,7 +2,7 @@
 # pre-trained in tasks sampled uniformly from the family's space on r = log q(z|s') - log p(z),
 # then SLIDE's target stage (DQN over the K skills, skills finetuned).
 # Learner sections come from their config dataclasses (defaults and sources documented there:
-# slidebench/sac.py, dqn.py, hierarchy.py; the discriminator q(z|s') is StateDiscriminatorConfig in
+# slidebench/learners/sac.py, dqn.py, hierarchy.py; the discriminator q(z|s') is StateDiscriminatorConfig in
 # slidebench/methods/diayn.py: the SLIDE paper's widths and Adam, DIAYN used 300 units).
 defaults:
   - /learner/sac@sac

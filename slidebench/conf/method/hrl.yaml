@@ -1,7 +1,7 @@
 # HRL baseline (paper, "Baselines"): SLIDE's hierarchy (DQN over K skills, one choice per step)
 # with the K-skill SAC policy trained from scratch on the target task; no pre-training.
 # Learner sections come from their config dataclasses (defaults and sources documented in
-# slidebench/sac.py, dqn.py, hierarchy.py); override any key, e.g. method.dqn.lr=1e-3.
+# slidebench/learners/sac.py, dqn.py, hierarchy.py); override any key, e.g. method.dqn.lr=1e-3.
 defaults:
   - /learner/sac@sac
   - /learner/dqn@dqn

@@ -1,5 +1,5 @@
 # SLIDE. Learner sections come from their config dataclasses (defaults and sources documented
-# there: slidebench/sac.py, dqn.py, generator.py, discriminator.py, hierarchy.py); override any key,
+# there: slidebench/learners/sac.py, dqn.py, generator.py, discriminator.py, hierarchy.py); override any key,
 # e.g. method.generator_learner.target_entropy=2 or method.n_skills=16.
 defaults:
   - /learner/sac@sac

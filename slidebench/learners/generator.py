@@ -46,7 +46,7 @@ from torch import nn
 from torch.distributions import Categorical, Distribution, constraints
 
 from slidebench.envs.spec import Params, TaskSpace
-from slidebench.nets import NetworkConfig, mlp
+from slidebench.learners.nets import NetworkConfig, mlp
 
 _LOG_SQRT_2PI = 0.5 * math.log(2.0 * math.pi)
 _LOG_SQRT_2PI_E = 0.5 * math.log(2.0 * math.pi * math.e)

@@ -1,4 +1,4 @@
-"""Network pieces shared by every learner: the observation layout and the object-centric encoder.
+"""Network pieces shared by every learner: the object-centric encoder and MLP helpers.
 
 The paper ("Implementation Details") uses an object-centric feature extractor (adapted from CAVIN,
 Fang et al. 2019) for the actor, the critics and the Q-network, with 64-unit fully connected layers.
@@ -12,11 +12,10 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-import numpy as np
 import torch
 from torch import nn
 
-OBS_KEYS = ("gripper", "objects", "object_mask")
+from slidebench.core import ObsLayout
 
 
 @dataclass(frozen=True)
@@ -35,41 +34,6 @@ class NetworkConfig:
     device: str = "cpu"
     """Torch device of the parameters, batches and samplers (cpu | cuda; a method's sections
     take the run's `device`)."""
-
-
-@dataclass(frozen=True)
-class ObsLayout:
-    """Shapes of one observation: gripper features, object slots x features, presence mask."""
-
-    gripper_dim: int
-    n_slots: int
-    object_dim: int
-
-    @property
-    def flat_dim(self) -> int:
-        return self.gripper_dim + self.n_slots * (self.object_dim + 1)
-
-    @classmethod
-    def from_observation(cls, obs: Mapping[str, np.ndarray]) -> ObsLayout:
-        n_slots, object_dim = np.shape(obs["objects"])
-        return cls(int(np.shape(obs["gripper"])[0]), int(n_slots), int(object_dim))
-
-    def flatten(self, obs: Mapping[str, np.ndarray]) -> np.ndarray:
-        """One float32 vector [gripper, objects (row-major), mask]: the replay/storage format."""
-        return np.concatenate([
-            np.asarray(obs["gripper"], np.float32).ravel(),
-            np.asarray(obs["objects"], np.float32).ravel(),
-            np.asarray(obs["object_mask"], np.float32).ravel(),
-        ])
-
-    def split(self, flat: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Inverse of `flatten` on a batch [..., flat_dim] -> gripper, objects [.., N, F], mask."""
-        g = self.gripper_dim
-        o = self.n_slots * self.object_dim
-        gripper = flat[..., :g]
-        objects = flat[..., g:g + o].reshape(*flat.shape[:-1], self.n_slots, self.object_dim)
-        mask = flat[..., g + o:]
-        return gripper, objects, mask
 
 
 def mlp(in_dim: int, hidden: int, out_dim: int, layers: int = 2) -> nn.Sequential:

@@ -18,35 +18,33 @@ sees the critics through detached parameters and features, and the temperature l
 detached log-probability, so each loss only reaches its own parameters. The eager path runs the
 very same function uncompiled.
 
-The flat-vector helpers (`FlatSpec`, `ParamVector`, `leaves`), the functional Adam (`adam_scalars`,
-`adam_step`) and `CompiledOrEager` are shared with `dqn.py`.
+The flat-vector helpers, the functional Adam and `CompiledOrEager` live in `flat.py`.
 """
 
 from __future__ import annotations
 
 import math
-import os
-import warnings
-from collections.abc import Callable, Mapping, Sequence
-from contextlib import AbstractContextManager, nullcontext
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
-from torch._inductor.runtime.cache_dir_utils import default_cache_dir
-from torch.func import functional_call
 
-from slidebench.nets import NetworkConfig, ObjectCentricEncoder, ObsLayout, mlp, mlp_on_parts
+from slidebench.core import ObsLayout
+from slidebench.learners.flat import (
+    CompiledOrEager,
+    FlatAdam,
+    Params,
+    ParamVector,
+    Tensor,
+    adam_step,
+    leaves,
+)
+from slidebench.learners.nets import NetworkConfig, ObjectCentricEncoder, mlp, mlp_on_parts
 
-Tensor = torch.Tensor
-Params = Mapping[str, Mapping[str, Tensor]]
-"""Per module of a `ParamVector`, its parameters by name."""
-_INDUCTOR_CACHE = Path(__file__).resolve().parents[1] / ".cache" / "inductor"
-_CACHE_VARIABLE = "TORCHINDUCTOR_CACHE_DIR"
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
 
 
@@ -79,182 +77,6 @@ class SACConfig(NetworkConfig):
     """Compile the whole update with torch.compile (fullgraph, C++ wrapper): 20-80 s the first
     time on 2 cores, 3-7 s from a warm inductor cache, then ~4x the eager update rate. Falls
     back to eager, with a warning, if compiling fails."""
-
-
-# ---------------------------------------------------------------------------------------------
-# Flat parameter vectors, functional Adam and optional compilation (shared with dqn.py)
-
-
-@dataclass(frozen=True)
-class FlatSpec:
-    """Names, shapes and offsets of a module's parameters inside one flat float32 vector."""
-
-    names: tuple[str, ...]
-    shapes: tuple[torch.Size, ...]
-    offsets: tuple[int, ...]
-    size: int
-
-    @classmethod
-    def of(cls, module: nn.Module) -> FlatSpec:
-        names, shapes, offsets, size = [], [], [], 0
-        for name, p in module.named_parameters():
-            names.append(name)
-            shapes.append(p.shape)
-            offsets.append(size)
-            size += p.numel()
-        return cls(tuple(names), tuple(shapes), tuple(offsets), size)
-
-    def views(self, flat: Tensor) -> dict[str, Tensor]:
-        """The parameters as views into `flat` (its first `size` entries)."""
-        return {
-            name: flat[off:off + shape.numel()].view(shape)
-            for name, shape, off in zip(self.names, self.shapes, self.offsets, strict=True)
-        }
-
-
-class ParamVector:
-    """Several named modules whose parameters are laid end to end in one flat vector."""
-
-    def __init__(self, modules: Mapping[str, nn.Module]) -> None:
-        self.modules = dict(modules)
-        self.specs = {key: FlatSpec.of(m) for key, m in self.modules.items()}
-        self.starts: dict[str, int] = {}
-        start = 0
-        for key, spec in self.specs.items():
-            self.starts[key] = start
-            start += spec.size
-        self.size = start
-
-    def pack(self) -> Tensor:
-        """The modules' current parameters as one new flat vector."""
-        return torch.cat([p.detach().reshape(-1) for m in self.modules.values()
-                          for p in m.parameters()])
-
-    def unflatten(self, flat: Tensor) -> dict[str, dict[str, Tensor]]:
-        """Per module, its parameters as views into `flat`."""
-        return {key: spec.views(flat[self.starts[key]:]) for key, spec in self.specs.items()}
-
-    def call(self, key: str, params: Params, *args: Tensor) -> Tensor:
-        """Evaluate module `key` with the given (unflattened) parameters."""
-        return functional_call(self.modules[key], dict(params[key]), args, tie_weights=False)
-
-    def named(self, flat: Tensor) -> dict[str, Tensor]:
-        """`{"module.param": tensor}` copies, the readable form used in checkpoints."""
-        return {f"{key}.{name}": t.clone()
-                for key, params in self.unflatten(flat).items() for name, t in params.items()}
-
-    def from_named(self, named: Mapping[str, Tensor]) -> Tensor:
-        """Inverse of `named`: one flat vector in this vector's order."""
-        keys = [f"{key}.{name}" for key, spec in self.specs.items() for name in spec.names]
-        if sorted(keys) != sorted(named):
-            raise ValueError("parameter names do not match this network layout")
-        return torch.cat([named[k].reshape(-1) for k in keys])
-
-
-def leaves(params: Params) -> list[Tensor]:
-    """All parameter views of `ParamVector.unflatten`, in flat-vector order."""
-    return [t for module in params.values() for t in module.values()]
-
-
-def adam_scalars(step: int, lr: float, betas: tuple[float, float]) -> Tensor:
-    """[lr / (1 - beta1^t), sqrt(1 - beta2^t)] for the t-th Adam step, in double precision like
-    `torch.optim.Adam`. Computed outside the compiled graph: inside it, inductor recomputes the
-    powers for every vector of parameters."""
-    beta1, beta2 = betas
-    return torch.tensor([lr / (1 - beta1**step), math.sqrt(1 - beta2**step)])
-
-
-def adam_step(
-    theta: Tensor, grad: Tensor, exp_avg: Tensor, exp_avg_sq: Tensor, scalars: Tensor,
-    betas: tuple[float, float], eps: float,
-) -> tuple[Tensor, Tensor, Tensor]:
-    """One Adam step (Kingma & Ba 2015) on a flat vector, computed as `torch.optim.Adam` does.
-
-    `scalars` comes from `adam_scalars`; returns new (theta, exp_avg, exp_avg_sq) and leaves the
-    inputs untouched.
-    """
-    beta1, beta2 = betas
-    step_size, bias_correction2_sqrt = scalars[0], scalars[1]
-    exp_avg = exp_avg.lerp(grad, 1 - beta1)
-    exp_avg_sq = exp_avg_sq * beta2 + (1 - beta2) * (grad * grad)
-    denom = exp_avg_sq.sqrt() / bias_correction2_sqrt + eps
-    return theta - step_size * (exp_avg / denom), exp_avg, exp_avg_sq
-
-
-def _use_repo_inductor_cache() -> None:
-    """Keep inductor's compiled kernels in the checkout's .cache/ (notes: not the system tmp), so
-    that runs on any node sharing the checkout reuse them, unless the user chose a directory.
-
-    Importing torch._dynamo already writes torch's default (under the system tmp) into the
-    variable, so a value equal to that default counts as unset. Outside a checkout (an installed
-    wheel) torch's default stays.
-    """
-    if not (_INDUCTOR_CACHE.parents[1] / "pyproject.toml").is_file():
-        return
-    current = os.environ.get(_CACHE_VARIABLE)
-    if current is None or os.path.abspath(current) == os.path.abspath(default_cache_dir()):
-        os.environ[_CACHE_VARIABLE] = str(_INDUCTOR_CACHE)
-
-
-_FALLBACKS: list[str] = []
-
-
-def compile_fallbacks() -> list[str]:
-    """Every compile failure of this process so far (function and error), oldest first: a run
-    records them in its status.json, since eager and compiled runs differ in float rounding."""
-    return list(_FALLBACKS)
-
-
-class CompiledOrEager:
-    """Calls `fn` compiled as one graph, or eagerly; a failed compile warns and falls back.
-
-    Compilation happens on the first call (and again for each new input shape). Until a compiled
-    call has succeeded, any exception is taken as a compile failure (missing C++ compiler,
-    unsupported op, ...), so the learner keeps working; afterwards exceptions propagate as usual.
-    With `grad` (updates, which take gradients themselves) calls run with grad mode on; without
-    it (acting) under `torch.no_grad`.
-    """
-
-    def __init__(self, fn: Callable[..., Any], compile: bool, grad: bool = True) -> None:
-        self._eager = fn
-        self._fn = fn
-        self._verified = not compile
-        self._grad_mode = torch.enable_grad if grad else torch.no_grad
-        self._tracing: AbstractContextManager[Any] = nullcontext()
-        if compile and grad:
-            # trace_autograd_ops lets dynamo put `torch.autograd.grad` inside the graph; entered
-            # on every call (6 us) so that a recompile, e.g. for a new batch size, also sees it.
-            # Acting (no grad) takes no gradients and skips it: it runs every env step.
-            self._tracing = torch._dynamo.config.patch(trace_autograd_ops=True)
-        if compile:
-            _use_repo_inductor_cache()
-            # fallback_random: any random op inside the graph draws from ATen's generator, as in
-            # eager mode (ours draw noise outside the graph, so this only guards future edits).
-            self._fn = torch.compile(
-                fn, fullgraph=True, dynamic=False,
-                options={"cpp_wrapper": True, "fallback_random": True},
-            )
-
-    @property
-    def compiled(self) -> bool:
-        """Whether calls run the compiled graph (False for eager or after a fallback)."""
-        return self._fn is not self._eager
-
-    def __call__(self, *args: Any) -> Any:
-        with self._grad_mode(), self._tracing:
-            if self._verified:
-                return self._fn(*args)
-            try:
-                out = self._fn(*args)
-            except Exception as exc:  # any failure to compile means: run eagerly
-                warnings.warn(f"torch.compile failed, running the update eagerly: {exc!r}",
-                              RuntimeWarning, stacklevel=2)
-                _FALLBACKS.append(f"{getattr(self._eager, '__qualname__', self._eager)}: "
-                                  f"{exc!r}"[:300])
-                self._fn = self._eager
-                out = self._eager(*args)
-            self._verified = True
-            return out
 
 
 # ---------------------------------------------------------------------------------------------
@@ -363,9 +185,7 @@ class SACLearner:
         theta = torch.cat([self._actor.pack(), self._critics.pack(), log_alpha]).to(self.device)
         self._theta = theta
         self._target = theta[self._actor.size:self._actor.size + self._critics.size].clone()
-        self._exp_avg = torch.zeros_like(theta)
-        self._exp_avg_sq = torch.zeros_like(theta)
-        self._step = 0
+        self._adam = FlatAdam(theta, cfg.lr, cfg.betas)
         self._update_gen = torch.Generator(self.device).manual_seed(int(update_seed))
         self._act_gen = torch.Generator(self.device).manual_seed(int(act_seed))
         self._skill_ids = torch.arange(n_skills, device=self.device)
@@ -451,18 +271,17 @@ class SACLearner:
             skill = batch["skill"].to(self.device)
             if int(skill.min()) < 0 or int(skill.max()) >= self.n_skills:
                 raise ValueError(f"skill indices must lie in [0, {self.n_skills})")
-        self._step += 1
-        adam = adam_scalars(self._step, self.cfg.lr, self.cfg.betas).to(self.device)
+        adam = self._adam.scalars()
         action = batch["action"].to(self.device)
         if self._bounds is not None:   # back to the policy's [-1, 1]
             low, high = self._bounds
             action = (action - low) * (2.0 / (high - low)) - 1.0
         out = self._update_fn(
-            self._theta, self._target, self._exp_avg, self._exp_avg_sq, adam,
+            self._theta, self._target, self._adam.exp_avg, self._adam.exp_avg_sq, adam,
             obs, action, batch["reward"].to(self.device),
             batch["next_obs"].to(self.device), batch["discount"].to(self.device), skill, noise,
         )
-        self._theta, self._target, self._exp_avg, self._exp_avg_sq, metrics = out
+        self._theta, self._target, self._adam.exp_avg, self._adam.exp_avg_sq, metrics = out
         critic, actor, alpha, entropy = metrics.tolist()
         return {"critic_loss": critic, "actor_loss": actor, "alpha": alpha, "entropy": entropy}
 
@@ -568,8 +387,7 @@ class SACLearner:
             "critics": self._critics.named(self._theta[n_actor:n_actor + n_critic]),
             "critic_targets": self._critics.named(self._target),
             "log_alpha": self._theta[-1].clone(),
-            "adam": {"exp_avg": self._exp_avg.clone(), "exp_avg_sq": self._exp_avg_sq.clone(),
-                     "step": self._step},
+            "adam": self._adam.state_dict(),
             "update_generator": self._update_gen.get_state(),
             "act_generator": self._act_gen.get_state(),
         }
@@ -580,13 +398,8 @@ class SACLearner:
             self._actor.from_named(state["actor"]), self._critics.from_named(state["critics"]),
             state["log_alpha"].reshape(1),
         ]).to(self.device)
-        adam = state["adam"]
-        if adam["exp_avg"].shape != theta.shape:
-            raise ValueError("Adam state does not match the parameter vector")
+        self._adam.load_state_dict(state["adam"], theta)
         self._theta = theta
         self._target = self._critics.from_named(state["critic_targets"]).to(self.device)
-        self._exp_avg = adam["exp_avg"].clone().to(self.device)
-        self._exp_avg_sq = adam["exp_avg_sq"].clone().to(self.device)
-        self._step = int(adam["step"])
         self._update_gen.set_state(state["update_generator"])
         self._act_gen.set_state(state["act_generator"])

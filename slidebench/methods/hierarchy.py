@@ -10,30 +10,15 @@ stage over scripted skills, apart from the quality of learned ones.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from slidebench.buffer import ReplayBuffer
-from slidebench.dqn import DQNConfig, DQNLearner
-from slidebench.methods.protocol import EnvInfo, Transition
-from slidebench.sac import SACLearner
-
-
-@dataclass
-class StageConfig:
-    """Replay and update schedule shared by pre-training and the target stage."""
-
-    replay_capacity: int = 1_000_000
-    """Transitions kept per replay buffer; our choice: the paper's 500k/800k runs fit entirely."""
-    warmup: int = 1_000
-    """Steps before the first gradient update (actions are still taken by the policy); our choice,
-    SAC's usual random-exploration start scaled to 20-step episodes."""
-    updates_per_step: int = 1
-    """Gradient updates per environment step (Algorithm 1: one update per step)."""
-    finetune_skills: bool = True
-    """Finetune the skill policies on the target reward (paper, "Background"); off: frozen skills."""
+from slidebench.core import EnvInfo, Transition
+from slidebench.learners.buffer import ReplayBuffer
+from slidebench.learners.dqn import DQNConfig, DQNLearner
+from slidebench.learners.sac import SACLearner
+from slidebench.methods.schema import StageConfig
 
 
 class SkillHierarchy:

@@ -20,8 +20,9 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from slidebench.nets import NetworkConfig, ObjectCentricEncoder, ObsLayout, mlp
-from slidebench.trajectories import Trajectories
+from slidebench.core import ObsLayout
+from slidebench.learners.nets import NetworkConfig, ObjectCentricEncoder, mlp
+from slidebench.learners.trajectories import Trajectories
 
 
 class TaskDiscriminator(nn.Module):

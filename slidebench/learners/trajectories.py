@@ -15,7 +15,7 @@ from __future__ import annotations
 import copy
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -125,7 +125,7 @@ class TrajectoryBuffer:
         return EpisodeBatch(
             trajectories=trajectories,
             z=torch.from_numpy(self.z[index]),
-            params=[dict(self.params[i]) for i in index],
+            params=[dict(cast(Params, self.params[i])) for i in index],   # filled slots
             generator_log_prob=torch.from_numpy(self.generator_log_prob[index]),
             discounted_return=torch.from_numpy(self.discounted_return[index]),
             log_q=torch.from_numpy(self.log_q[index]),

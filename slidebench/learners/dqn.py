@@ -8,7 +8,7 @@ Double DQN picks the next action with the online network and evaluates it with t
 network, which removes most of Q-learning's overestimation.
 
 Like `sac.py`, the update is one pure function of (parameters, target, Adam state, batch) that
-runs eagerly or compiled as one graph; the flat-vector and Adam helpers come from `sac.py`.
+runs eagerly or compiled as one graph (the pieces in `flat.py`).
 """
 
 from __future__ import annotations
@@ -22,17 +22,17 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from slidebench.nets import NetworkConfig, ObjectCentricEncoder, ObsLayout, mlp
-from slidebench.sac import (
+from slidebench.core import ObsLayout
+from slidebench.learners.flat import (
     CompiledOrEager,
+    FlatAdam,
     Params,
     ParamVector,
-    adam_scalars,
+    Tensor,
     adam_step,
     leaves,
 )
-
-Tensor = torch.Tensor
+from slidebench.learners.nets import NetworkConfig, ObjectCentricEncoder, mlp
 
 
 @dataclass(frozen=True)
@@ -124,9 +124,7 @@ class DQNLearner:
             m.to(self.device).requires_grad_(False)
         self._theta = self._net.pack().to(self.device)
         self._target = self._theta.clone()
-        self._exp_avg = torch.zeros_like(self._theta)
-        self._exp_avg_sq = torch.zeros_like(self._theta)
-        self._step = 0
+        self._adam = FlatAdam(self._theta, cfg.lr, cfg.betas)
         self.act_steps = 0  # calls to `act` on the epsilon schedule
         self._update_fn = CompiledOrEager(self._update, cfg.compile)
         self._q_fn = CompiledOrEager(self._greedy_q, cfg.compile, grad=False)
@@ -170,18 +168,17 @@ class DQNLearner:
 
         Returns loss and q_mean (mean Q of the batch's actions, before the step).
         """
-        self._step += 1
-        adam = adam_scalars(self._step, self.cfg.lr, self.cfg.betas).to(self.device)
+        adam = self._adam.scalars()
         action = batch["action"].to(self.device).reshape(-1).long()
         if int(action.min()) < 0 or int(action.max()) >= self.n_actions:
             raise ValueError(f"actions must be skill indices in [0, {self.n_actions})")
         out = self._update_fn(
-            self._theta, self._target, self._exp_avg, self._exp_avg_sq, adam,
+            self._theta, self._target, self._adam.exp_avg, self._adam.exp_avg_sq, adam,
             batch["obs"].to(self.device), action, batch["reward"].to(self.device),
             batch["next_obs"].to(self.device), batch["discount"].to(self.device),
         )
-        self._theta, self._exp_avg, self._exp_avg_sq, metrics = out
-        if self._step % self.cfg.target_period == 0:
+        self._theta, self._adam.exp_avg, self._adam.exp_avg_sq, metrics = out
+        if self._adam.step % self.cfg.target_period == 0:
             self._target = self._theta.clone()
         loss, q_mean = metrics.tolist()
         return {"loss": loss, "q_mean": q_mean}
@@ -219,20 +216,14 @@ class DQNLearner:
         return {
             "q_network": self._net.named(self._theta),
             "target_network": self._net.named(self._target),
-            "adam": {"exp_avg": self._exp_avg.clone(), "exp_avg_sq": self._exp_avg_sq.clone(),
-                     "step": self._step},
+            "adam": self._adam.state_dict(),
             "act_steps": self.act_steps,
         }
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         """Restore a `state_dict` of a learner with the same layout and number of actions."""
         theta = self._net.from_named(state["q_network"]).to(self.device)
-        adam = state["adam"]
-        if adam["exp_avg"].shape != theta.shape:
-            raise ValueError("Adam state does not match the parameter vector")
+        self._adam.load_state_dict(state["adam"], theta)
         self._theta = theta
         self._target = self._net.from_named(state["target_network"]).to(self.device)
-        self._exp_avg = adam["exp_avg"].clone().to(self.device)
-        self._exp_avg_sq = adam["exp_avg_sq"].clone().to(self.device)
-        self._step = int(adam["step"])
         self.act_steps = int(state["act_steps"])
