@@ -118,14 +118,27 @@ class LoopState:
     next_eval: int = 0
 
 
+class LoopLogger:
+    """Where a loop reports: each evaluation round, each training episode's metrics and each
+    moment to checkpoint. This base drops them (tests, benchmarks); a run writes them to its
+    directory (`slidebench.run.RunLogger`)."""
+
+    def evaluated(self, iteration: int, returns: list[float]) -> None:
+        """An evaluation round of the target stage at `iteration`: its episodes' returns."""
+
+    def trained(self, phase: Phase, iteration: int, metrics: dict[str, float]) -> None:
+        """A training episode ended at `iteration` of `phase`, with the method's metrics."""
+
+    def checkpoint(self, loop: Loop) -> None:
+        """Save what resuming needs (`loop.state_dict()`): every `checkpoint_every` iterations,
+        at the stage boundary and at the end."""
+
+
 class Loop:
     """Drives one run of a method on one target task (pre-training on its family first)."""
 
     def __init__(self, method_factory: Callable[[EnvInfo], Method], task: str, seed: int,
-                 budget: Budget,
-                 on_eval: Callable[[int, list[float]], None],
-                 on_metrics: Callable[[Phase, int, dict[str, float]], None],
-                 on_checkpoint: Callable[[], None],
+                 budget: Budget, logger: LoopLogger | None = None,
                  observers: Sequence[EpisodeObserver] = ()) -> None:
         self.task, self.budget = task, budget
         family = family_of(task)
@@ -142,7 +155,7 @@ class Loop:
         self.method = method = method_factory(info)
         self.state = LoopState(phase="pretrain" if method.pretrains and budget.pretrain_iters
                                else "target")
-        self._on_eval, self._on_metrics, self._on_checkpoint = on_eval, on_metrics, on_checkpoint
+        self.logger = logger or LoopLogger()
         self.observers = tuple(observers)
         self._since_checkpoint = 0
 
@@ -165,9 +178,9 @@ class Loop:
             if s.phase == "pretrain" and s.iteration >= b.pretrain_iters:
                 s.phase, s.iteration, s.next_eval, s.episodes = "target", 0, 0, 0
                 self._since_checkpoint = 0
-                self._on_checkpoint()
+                self.logger.checkpoint(self)
             if s.phase == "target" and s.next_eval <= s.iteration and s.next_eval <= b.target_iters:
-                self._on_eval(s.next_eval, self.evaluate())
+                self.logger.evaluated(s.next_eval, self.evaluate())
                 s.next_eval += b.eval_every
             if s.phase == "target" and s.iteration >= b.target_iters:
                 return
@@ -183,25 +196,28 @@ class Loop:
             s.episodes += 1
             self._since_checkpoint += steps
             metrics = {"return": float(episode.rewards.sum()), **metrics}
-            self._on_metrics(s.phase, s.iteration, metrics)
+            self.logger.trained(s.phase, s.iteration, metrics)
             if progress is not None:
                 progress(steps, metrics)
             if self._since_checkpoint >= b.checkpoint_every:
                 self._since_checkpoint = 0
-                self._on_checkpoint()
+                self.logger.checkpoint(self)
 
-    def rng_state(self) -> dict[str, Any]:
-        """Every random stream the loop owns (the envs' task streams and its own)."""
-        return {"loop": self.rng.bit_generator.state,
-                "envs": [e.task.rng.bit_generator.state
-                         for e in (self.pretrain_env, self.target_env, self.eval_env)],
-                "state": vars(self.state).copy(), "since_checkpoint": self._since_checkpoint}
+    def state_dict(self) -> dict[str, Any]:
+        """What resuming needs: the method's state, every random stream the loop owns (the envs'
+        task streams and its own) and its counters."""
+        return {"method": self.method.state_dict(),
+                "streams": {"loop": self.rng.bit_generator.state,
+                            "envs": [e.task.rng.bit_generator.state
+                                     for e in (self.pretrain_env, self.target_env, self.eval_env)]},
+                "counters": {**vars(self.state), "since_checkpoint": self._since_checkpoint}}
 
-    def load_rng_state(self, state: Mapping[str, Any]) -> None:
-        self.rng.bit_generator.state = state["loop"]
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        self.method.load_state_dict(state["method"])
+        streams, counters = state["streams"], dict(state["counters"])
+        self.rng.bit_generator.state = streams["loop"]
         for env, env_state in zip((self.pretrain_env, self.target_env, self.eval_env),
-                                  state["envs"], strict=True):
+                                  streams["envs"], strict=True):
             env.task.rng.bit_generator.state = env_state
-        self.state = LoopState(**state["state"])
-        self._since_checkpoint = state["since_checkpoint"]
-
+        self._since_checkpoint = counters.pop("since_checkpoint")
+        self.state = LoopState(**counters)

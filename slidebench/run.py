@@ -30,6 +30,7 @@ import sys
 import time
 import warnings
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -43,12 +44,12 @@ from tqdm import tqdm
 import slidebench.conf  # noqa: F401  (registers the learner config nodes)
 from slidebench import methods, results
 from slidebench.config import FOLDER_NAME, build
-from slidebench.core import EnvInfo
+from slidebench.core import EnvInfo, Phase
 from slidebench.envs.registry import env_names, family_of
 from slidebench.envs.spec import targets
 from slidebench.envs.tabletop import EPISODE_STEPS
 from slidebench.learners.flat import compile_fallbacks
-from slidebench.loop import Budget, Loop
+from slidebench.loop import Budget, Loop, LoopLogger
 from slidebench.methods.protocol import Method
 from slidebench.methods.schema import config_of, configure
 from slidebench.record import Recorder, check_record_config, recorder_from_config
@@ -161,35 +162,120 @@ def method_factory(cfg: Mapping[str, Any]) -> Callable[[EnvInfo], Method]:
     return make
 
 
+@dataclass
+class Checkpoint:
+    """What checkpoint.pt holds: the loop's state (method, random streams, counters), the
+    process's torch RNG, every code version that worked on the run (oldest first) and how many
+    rows of eval.csv and metrics.jsonl had been written when it was taken."""
+
+    loop: dict[str, Any]
+    torch_rng: torch.Tensor
+    code: list[str]
+    rows: dict[str, int]
+
+
+def load_checkpoint(path: Path) -> Checkpoint:
+    """A checkpoint.pt as written by `RunDir.save_checkpoint` (on the CPU)."""
+    return Checkpoint(**torch.load(path, map_location="cpu", weights_only=False))
+
+
 class RunDir:
-    """The files of one run directory (see the module docstring)."""
+    """Every file of one run directory (see the module docstring) and how each is written."""
 
     def __init__(self, path: Path) -> None:
         self.path = path
         path.mkdir(parents=True, exist_ok=True)
+        self.config = path / "config.yaml"
         self.eval_csv = path / "eval.csv"
         self.metrics = path / "metrics.jsonl"
         self.checkpoint = path / "checkpoint.pt"
         self.skills = path / "skills.pt"
         self.status = path / "status.json"
 
-    def rows(self, path: Path) -> int:
+    def write_config(self, cfg: Mapping[str, Any]) -> None:
+        atomic_write(self.config, OmegaConf.to_yaml(OmegaConf.create(dict(cfg))).encode())
+
+    def start(self) -> None:
+        """A fresh start: drop whatever a crash before the first checkpoint left."""
+        atomic_write(self.eval_csv, (",".join(EVAL_COLUMNS) + "\n").encode())
+        atomic_write(self.metrics, b"")
+
+    def add_eval(self, iteration: int, returns: list[float]) -> float:
+        """Append one evaluation round's row; returns its mean return."""
+        row = (iteration, float(np.mean(returns)), float(np.std(returns)), len(returns))
+        self._append(self.eval_csv, ",".join(map(str, row)) + "\n")
+        return row[1]
+
+    def add_metrics(self, phase: str, iteration: int, metrics: Mapping[str, float]) -> None:
+        self._append(self.metrics, json.dumps({"phase": phase, "iteration": iteration,
+                                               **metrics}) + "\n")
+
+    def save_skills(self, skills: Mapping[str, Any]) -> None:
+        atomic_write(self.skills, lambda f: torch.save(skills, f))
+
+    def save_checkpoint(self, loop: Loop, code: list[str]) -> None:
+        ck = Checkpoint(loop.state_dict(), torch.get_rng_state(), code,
+                        {"eval": self._rows(self.eval_csv), "metrics": self._rows(self.metrics)})
+        state = {"loop": ck.loop, "torch_rng": ck.torch_rng, "code": ck.code, "rows": ck.rows}
+        atomic_write(self.checkpoint, lambda f: torch.save(state, f))
+
+    def resume(self) -> Checkpoint | None:
+        """The checkpoint, if any, with eval.csv and metrics.jsonl cut back to the rows written
+        when it was taken (what a crash after it wrote again on the way)."""
+        if not self.checkpoint.is_file():
+            return None
+        ck = load_checkpoint(self.checkpoint)
+        self._truncate(self.eval_csv, ck.rows["eval"])
+        self._truncate(self.metrics, ck.rows["metrics"])
+        return ck
+
+    def write_status(self, state: str, **info: Any) -> None:
+        atomic_write(self.status, json.dumps({"state": state, **info}, indent=1).encode())
+
+    @staticmethod
+    def _rows(path: Path) -> int:
         return sum(1 for _ in open(path)) if path.is_file() else 0
 
-    def truncate(self, path: Path, rows: int) -> None:
-        """Keep the first `rows` lines: what was written up to the checkpoint being resumed."""
+    @staticmethod
+    def _truncate(path: Path, rows: int) -> None:
         if path.is_file():
             lines = path.read_text().splitlines(keepends=True)[:rows]
             atomic_write(path, "".join(lines).encode())
 
-    def append(self, path: Path, line: str) -> None:
+    @staticmethod
+    def _append(path: Path, line: str) -> None:
         with open(path, "a") as f:
             f.write(line)
             f.flush()
             os.fsync(f.fileno())
 
-    def write_status(self, state: str, **info: Any) -> None:
-        atomic_write(self.status, json.dumps({"state": state, **info}, indent=1).encode())
+
+class RunLogger(LoopLogger):
+    """A run's `LoopLogger`: evaluations to eval.csv (not in a pre-training-only job), episode
+    metrics to metrics.jsonl, checkpoints to checkpoint.pt, and at the stage boundary the skills
+    as pre-training left them to skills.pt (a run that loaded `pretrained` skills has none of its
+    own: later ones are finetuned on the target); the progress bar follows."""
+
+    def __init__(self, rundir: RunDir, bar: tqdm, own_skills: bool, evaluations: bool,
+                 code: list[str]) -> None:
+        self.rundir, self.bar = rundir, bar
+        self.own_skills, self.evaluations = own_skills, evaluations
+        self.code = code   # every code version that worked on this run, oldest first
+        self.last_eval: float | None = None
+
+    def evaluated(self, iteration: int, returns: list[float]) -> None:
+        if self.evaluations:
+            self.last_eval = self.rundir.add_eval(iteration, returns)
+            self.bar.set_postfix(eval_return=f"{self.last_eval:.2f}")
+
+    def trained(self, phase: Phase, iteration: int, metrics: dict[str, float]) -> None:
+        self.rundir.add_metrics(phase, iteration, metrics)
+
+    def checkpoint(self, loop: Loop) -> None:
+        if (self.own_skills and loop.state.phase == "target" and loop.method.pretrains
+                and not self.rundir.skills.is_file()):
+            self.rundir.save_skills(loop.method.skills_state_dict())
+        self.rundir.save_checkpoint(loop, self.code)
 
 
 def code_version(root: Path | None = None) -> str:
@@ -236,91 +322,59 @@ def run(cfg: Mapping[str, Any]) -> Path:
     created = not path.exists()
     try:
         recorder = recorder_from_config(path, cfg, family_of(cfg["task"]), budget.pretrain_iters)
-        rundir = RunDir(path)
-        return _run(cfg, budget, path, recorder, rundir)
+        return _run(cfg, budget, RunDir(path), recorder)
     except ValueError:
         if created and path.is_dir() and not any(path.rglob("*")):
             shutil.rmtree(path)            # a config refused before compute leaves nothing
         raise
 
 
-def _run(cfg: Mapping[str, Any], budget: Budget, path: Path, recorder: Recorder | None,
-         rundir: RunDir) -> Path:
-    if results.is_complete(path, needs_skills=bool(cfg.get("pretrain_only", False))):
-        print(f"{path}: already complete")
-        return path
+def _run(cfg: Mapping[str, Any], budget: Budget, rundir: RunDir, recorder: Recorder | None
+         ) -> Path:
+    pretrain_only = bool(cfg.get("pretrain_only", False))
+    if results.is_complete(rundir.path, needs_skills=pretrain_only):
+        print(f"{rundir.path}: already complete")
+        return rundir.path
     setup_torch(cfg)
     started = time.time()
     fallbacks_before = len(compile_fallbacks())
-    pretrain_only = cfg.get("pretrain_only", False)
     if pretrain_only:   # the loop ends right after the stage boundary (one eval, dropped)
         budget = dataclasses.replace(budget, target_iters=0)
-    last_eval: dict[str, float] = {}
     code = code_version()
-    codes = [code]     # every code version that worked on this run, oldest first
-
-    def on_eval(iteration: int, returns: list[float]) -> None:
-        if pretrain_only:
-            return
-        row = (iteration, float(np.mean(returns)), float(np.std(returns)), len(returns))
-        rundir.append(rundir.eval_csv, ",".join(map(str, row)) + "\n")
-        last_eval["eval"] = row[1]
-        bar.set_postfix(eval_return=f"{row[1]:.2f}")
-
-    def on_metrics(phase: str, iteration: int, metrics: dict[str, float]) -> None:
-        rundir.append(rundir.metrics, json.dumps({"phase": phase, "iteration": iteration,
-                                                  **metrics}) + "\n")
-
-    def on_checkpoint() -> None:
-        # The skills as pre-training left them, taken at the stage boundary; a run that loaded
-        # `pretrained` skills has none of its own (later ones are finetuned on the target).
-        if (loop.state.phase == "target" and loop.method.pretrains and cfg["pretrained"] is None
-                and not rundir.skills.is_file()):
-            skills = loop.method.skills_state_dict()
-            atomic_write(rundir.skills, lambda f: torch.save(skills, f))
-        state = {"method": loop.method.state_dict(), "loop": loop.rng_state(),
-                 "torch_rng": torch.get_rng_state(),
-                 "code": codes,
-                 "rows": {"eval": rundir.rows(rundir.eval_csv),
-                          "metrics": rundir.rows(rundir.metrics)}}
-        atomic_write(rundir.checkpoint, lambda f: torch.save(state, f))
-
-    loop = Loop(method_factory(cfg), cfg["task"], cfg["seed"], budget, on_eval, on_metrics,
-                on_checkpoint, observers=[recorder] if recorder is not None else [])
     # a method without pre-training never runs that stage: its bar covers the target stage only
-    total = budget.target_iters + (budget.pretrain_iters if loop.method.pretrains else 0)
-    bar = tqdm(total=total, disable=not cfg["progress"],
+    pretrains = bool(getattr(methods.get(cfg["method"]["name"]), "pretrains", False))
+    pretrain_steps = budget.pretrain_iters if pretrains else 0
+    bar = tqdm(total=budget.target_iters + pretrain_steps, disable=not cfg["progress"],
                desc=f"{cfg['method']['name']} {cfg['task']} seed{cfg['seed']}", unit="it")
+    logger = RunLogger(rundir, bar, own_skills=cfg["pretrained"] is None,
+                       evaluations=not pretrain_only, code=[code])
+    loop = Loop(method_factory(cfg), cfg["task"], cfg["seed"], budget, logger,
+                observers=[recorder] if recorder is not None else [])
     # written once the method has been built from it: a config it rejects is not stored
-    atomic_write(path / "config.yaml", OmegaConf.to_yaml(OmegaConf.create(dict(cfg))).encode())
-    if rundir.checkpoint.is_file():
-        state = torch.load(rundir.checkpoint, weights_only=False)
-        codes = list(dict.fromkeys([*state.get("code", []), code]))
-        loop.method.load_state_dict(state["method"])
-        loop.load_rng_state(state["loop"])
-        torch.set_rng_state(state["torch_rng"])
-        rundir.truncate(rundir.eval_csv, state["rows"]["eval"])
-        rundir.truncate(rundir.metrics, state["rows"]["metrics"])
-        done = loop.state.iteration + (budget.pretrain_iters if loop.state.phase == "target"
-                                       and loop.method.pretrains else 0)
-        bar.update(done)
-    else:   # a fresh start: drop whatever a crash before the first checkpoint left
-        atomic_write(rundir.eval_csv, (",".join(EVAL_COLUMNS) + "\n").encode())
-        atomic_write(rundir.metrics, b"")
+    rundir.write_config(cfg)
+    checkpoint = rundir.resume()
+    if checkpoint is not None:
+        logger.code = list(dict.fromkeys([*checkpoint.code, code]))
+        loop.load_state_dict(checkpoint.loop)
+        torch.set_rng_state(checkpoint.torch_rng)
+        bar.update(loop.state.iteration + (pretrain_steps if loop.state.phase == "target" else 0))
+    else:
+        rundir.start()
         if cfg["pretrained"] is not None:
             loop.method.load_skills(torch.load(cfg["pretrained"], weights_only=False))
             loop.state.phase = "target"
-            bar.update(budget.pretrain_iters)
-    rundir.write_status("running", family=family_of(cfg["task"]), code=code, code_history=codes)
+            bar.update(pretrain_steps)
+    rundir.write_status("running", family=family_of(cfg["task"]), code=code,
+                        code_history=logger.code)
     loop.run(progress=lambda steps, _m: bar.update(steps))
     bar.close()
     if recorder is not None:
         recorder.close()
-    on_checkpoint()
+    logger.checkpoint(loop)
     rundir.write_status("complete", seconds=round(time.time() - started, 1),
-                        final_return=last_eval.get("eval"), code=code, code_history=codes,
+                        final_return=logger.last_eval, code=code, code_history=logger.code,
                         compile_fallbacks=compile_fallbacks()[fallbacks_before:])
-    return path
+    return rundir.path
 
 
 @hydra.main(config_path="conf", config_name="run", version_base=None)

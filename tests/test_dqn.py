@@ -84,7 +84,7 @@ def test_target_network_is_a_frozen_copy_between_periods() -> None:
         state = learner.state_dict()
         same = all(torch.equal(state["target_network"][k], start[k]) for k in start)
         copied = all(torch.equal(state["target_network"][k], state["q_network"][k]) for k in start)
-        assert same if learner._step < FAST.target_period else copied and not same
+        assert same if state["adam"]["step"] < FAST.target_period else copied and not same
 
 
 def test_epsilon_schedule_and_exploration() -> None:

@@ -185,6 +185,7 @@ def test_generator_score_switches() -> None:
     torch.testing.assert_close(generator_score(log_q, ret, True, False), log_q)
     torch.testing.assert_close(generator_score(log_q, ret, False, True), ret)
     torch.testing.assert_close(generator_score(log_q, ret, False, False), torch.zeros(2))
+    torch.testing.assert_close(generator_score(log_q, ret, True, True, 10.0), log_q + 10.0 * ret)
 
 
 def test_generator_loss_is_reinforce_plus_entropy() -> None:
@@ -273,7 +274,7 @@ def _train(learner: GeneratorLearner, score_fn, updates: int, seed: int, n_skill
     for _ in range(updates):
         z = torch.as_tensor(rng.integers(n_skills, size=batch))
         with torch.no_grad():
-            params, log_prob, _ = learner.generator.sample(z, rng)
+            params, log_prob, _ = learner.model.sample(z, rng)
         history.append(learner.update(z, params, torch.zeros(batch), score_fn(z, params),
                                       log_prob))
     return history
@@ -300,11 +301,11 @@ def test_entropy_term_alone_raises_entropy_and_alpha_falls() -> None:
     cfg = GeneratorConfig(lr=1e-2, alpha_lr=1e-2, target_entropy=3.0,
                           use_inter_skill_diversity=False, use_feasibility=False)
     learner = GeneratorLearner(space, 4, cfg, seed=0)
-    _narrow(learner.generator)
-    start = learner.generator.entropy(torch.arange(4)).mean().item()
+    _narrow(learner.model)
+    start = learner.model.entropy(torch.arange(4)).mean().item()
     assert start < 3.0 - 1.0
     history = _train(learner, lambda z, p: torch.zeros(len(z)), 200, seed=0, n_skills=4, batch=8)
-    assert history[-1]["entropy"] > learner.generator.max_entropy - 0.05
+    assert history[-1]["entropy"] > learner.model.max_entropy - 0.05
     crossed = next(i for i, m in enumerate(history) if m["entropy"] > 3.0)
     assert history[-1]["alpha"] < history[crossed]["alpha"]
 
@@ -335,7 +336,7 @@ def test_generator_specialises_at_the_papers_target_entropy() -> None:
     learner = GeneratorLearner(space, 4, cfg, seed=0)
     history = _train(learner, score, 1000, seed=0, n_skills=4)
     with torch.no_grad():
-        probs = learner.generator.distributions(torch.arange(4))[category.name].probs
+        probs = learner.model.distributions(torch.arange(4))[category.name].probs
     for k, choice in enumerate(favourite):
         assert probs[k, category.choices.index(choice)] >= 0.9
     settled = np.mean([m["entropy"] for m in history[-250:]])
@@ -357,7 +358,7 @@ def test_reinforce_moves_each_skill_toward_its_rewarded_category() -> None:
     history = _train(learner, score, 150, seed=0, n_skills=2, batch=64)
     assert all(m["alpha"] == 0.0 for m in history)
     with torch.no_grad():
-        probs = learner.generator.distributions(torch.arange(2))["object0_category"].probs
+        probs = learner.model.distributions(torch.arange(2))["object0_category"].probs
     choices = space["object0_category"].choices
     assert probs[0, choices.index("box")] > 0.9
     assert probs[1, choices.index("dish")] > 0.9
@@ -367,13 +368,13 @@ def test_reinforce_moves_each_skill_toward_its_rewarded_category() -> None:
 
 
 def _some_updates(learner: GeneratorLearner, seed: int, updates: int = 3) -> list[dict]:
-    space = learner.generator.space
+    space = learner.model.space
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(updates):
         z = torch.as_tensor(rng.integers(3, size=32))
         with torch.no_grad():
-            params, log_prob, _ = learner.generator.sample(z, rng)
+            params, log_prob, _ = learner.model.sample(z, rng)
         log_q = torch.as_tensor(-rng.random(32), dtype=torch.float32)
         out.append(learner.update(z, params, log_q, _toy_score(space, params, 1.0), log_prob))
     return out
@@ -400,7 +401,7 @@ def test_same_seed_same_results() -> None:
     assert _some_updates(runs[0], 1) == _some_updates(runs[1], 1)
     _assert_same_state(runs[0].state_dict(), runs[1].state_dict())
     other = GeneratorLearner(space, 3, seed=6)
-    assert not torch.equal(other.generator.net[0].weight, runs[0].generator.net[0].weight)
+    assert not torch.equal(other.model.net[0].weight, runs[0].model.net[0].weight)
 
 
 def test_state_dict_round_trip_is_exact() -> None:

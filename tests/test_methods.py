@@ -147,8 +147,7 @@ def test_method_contract(tmp_path: Path, run_config, method: str,
     if pretrains:   # the pre-training artifact loads into a fresh instance
         skills = torch.load(full / "skills.pt", weights_only=False)
         probe = loop_module.Loop(lambda info: methods.get(method)(info, tidy["method"], 1),
-                                 "TidyEnv-B", 1, loop_module.Budget(0, 1, 1, 1, 1),
-                                 lambda *a: None, lambda *a: None, lambda: None)
+                                 "TidyEnv-B", 1, loop_module.Budget(0, 1, 1, 1, 1))
         probe.method.load_skills(skills)
         _assert_same(probe.method.skills_state_dict(), skills)
 
@@ -192,8 +191,7 @@ def test_uniform_is_slide_with_the_uniform_generator(run_config) -> None:
     assert issubclass(Uniform, Slide)
     cfg = run_config("method=uniform", "method.n_skills=4")["method"]
     loop = loop_module.Loop(lambda info: Uniform(info, cfg, 0), "PushEnv-B", 0,
-                            loop_module.Budget(0, 1, 1, 1, 1), lambda *a: None, lambda *a: None,
-                            lambda: None)
+                            loop_module.Budget(0, 1, 1, 1, 1))
     method = loop.method
     assert method.cfg.generator == "uniform"
     rng = np.random.default_rng(0)
@@ -205,8 +203,7 @@ def test_methods_without_pretraining_refuse_an_artifact(run_config) -> None:
     for name in ("sac", "hrl"):
         cfg = run_config(f"method={name}")["method"]
         loop = loop_module.Loop(lambda info, n=name, c=cfg: methods.get(n)(info, c, 0),
-                                "PushEnv-B", 0, loop_module.Budget(0, 1, 1, 1, 1),
-                                lambda *a: None, lambda *a: None, lambda: None)
+                                "PushEnv-B", 0, loop_module.Budget(0, 1, 1, 1, 1))
         assert loop.method.skills_state_dict() == {}
         loop.method.load_skills({})
         with pytest.raises(ValueError, match="does not pre-train"):
@@ -324,8 +321,7 @@ def test_actions_stay_within_the_envs_bounds(run_config, method: str) -> None:
         def on_episode_end(self, *_args: Any) -> None: ...
 
     loop = loop_module.Loop(lambda info: methods.get(method)(info, cfg["method"], 0), "TidyEnv-B", 0,
-                            loop_module.Budget(40, 40, 20, 1, 10**9), lambda *a: None,
-                            lambda *a: None, lambda: None, observers=[Watch()])
+                            loop_module.Budget(40, 40, 20, 1, 10**9), observers=[Watch()])
     loop.run()
     spec = loop.target_env.action_spec()
     taken = np.stack(actions)
@@ -341,8 +337,7 @@ def test_actions_stay_within_the_envs_bounds(run_config, method: str) -> None:
 def _slide(run_config, *overrides: str) -> Slide:
     cfg = run_config("method=slide", "method.n_skills=4", *overrides)["method"]
     loop = loop_module.Loop(lambda info: Slide(info, cfg, 0), "PushEnv-B", 0,
-                            loop_module.Budget(0, 1, 1, 1, 1), lambda *a: None, lambda *a: None,
-                            lambda: None)
+                            loop_module.Budget(0, 1, 1, 1, 1))
     return loop.method
 
 

@@ -15,7 +15,7 @@ from example_method import ExampleRandom
 from hydra.errors import ConfigCompositionException
 
 from slidebench import methods
-from slidebench.loop import Budget, Loop
+from slidebench.loop import Budget, Loop, LoopLogger
 from slidebench.methods.schema import config_of, configure
 from slidebench.record import read_episodes
 from slidebench.run import code_version, run
@@ -200,6 +200,14 @@ def test_progress_bar_of_a_method_without_pretraining_reaches_its_end(
     assert "100%" in last and "60/60" in last
 
 
+class Evals(LoopLogger):
+    def __init__(self, into: list[tuple[int, list[float]]]) -> None:
+        self.into = into
+
+    def evaluated(self, iteration: int, returns: list[float]) -> None:
+        self.into.append((iteration, returns))
+
+
 def test_example_adapter_registers_and_runs() -> None:
     methods.register("example-random")(ExampleRandom)
     assert "example-random" in methods.methods()
@@ -207,8 +215,7 @@ def test_example_adapter_registers_and_runs() -> None:
     loop = Loop(lambda info: methods.get("example-random")(info, {}, 0), "PushEnv-B", 0,
                 Budget(pretrain_iters=0, target_iters=40, eval_every=20, eval_episodes=2,
                        checkpoint_every=20),
-                on_eval=lambda it, r: evals.append((it, r)), on_metrics=lambda *a: None,
-                on_checkpoint=lambda: None)
+                Evals(evals))
     loop.run()
     assert [it for it, _ in evals] == [0, 20, 40]
     assert all(len(r) == 2 and np.isfinite(r).all() for _, r in evals)

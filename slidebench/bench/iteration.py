@@ -105,8 +105,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     warmup = int(cfg["method"]["stage"]["warmup"]) + 200   # past the replay warm-up and compile
     budget = Budget(pretrain_iters=warmup + args.iterations, target_iters=0, eval_every=1,
                     eval_episodes=0, checkpoint_every=10**12)
-    loop = Loop(method_factory(cfg), cfg["task"], cfg["seed"], budget,
-                on_eval=lambda *_: None, on_metrics=lambda *_: None, on_checkpoint=lambda: None)
+    loop = Loop(method_factory(cfg), cfg["task"], cfg["seed"], budget)
     if not loop.method.pretrains:
         raise SystemExit(f"--method {args.method} has no pre-training stage to time")
     timer = _CallTimer(loop.method, tuple(_PARTS))

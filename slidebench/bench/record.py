@@ -166,8 +166,7 @@ def bench_training(args: argparse.Namespace) -> dict[str, Any]:
                             Schedule(budget.pretrain_iters, every=max(budget.pretrain_iters, 1),
                                      window=max(budget.pretrain_iters, 1), per_skill=EVERYTHING))
         timed = TimedRecorder(recorder)
-        loop = Loop(factory, args.task, 0, budget, on_eval=lambda *a: None,
-                    on_metrics=lambda *a: None, on_checkpoint=lambda: None,
+        loop = Loop(factory, args.task, 0, budget,
                     observers=[timed])  # type: ignore[list-item]
         start = time.perf_counter()
         loop.run()

@@ -47,6 +47,7 @@ from slidebench.envs.spec import TaskSpace, task_space
 from slidebench.figures import PROG
 from slidebench.figures.plotting import kilo, method_label, save
 from slidebench.learners.generator import TaskGenerator, TruncatedUnitNormal, max_entropy
+from slidebench.run import load_checkpoint
 
 NAME = "pretraining"
 BIN_FRACTION = 0.01                # trends: means over bins of 1% of the logged iterations
@@ -196,8 +197,8 @@ def load_generator(run: PretrainingRun) -> tuple[SkillDistributions, str]:
         state = torch.load(skills, map_location="cpu", weights_only=False)["generator"]
         source = f"g from skills.pt (end of pre-training, iteration {run.pretrain_iters})"
     elif checkpoint.is_file():
-        saved = torch.load(checkpoint, map_location="cpu", weights_only=False)
-        state, loop = saved["method"]["generator"], saved["loop"]["state"]
+        saved = load_checkpoint(checkpoint).loop
+        state, loop = saved["method"]["generator"], saved["counters"]
         iteration = loop["iteration"] if loop["phase"] == "pretrain" else run.pretrain_iters
         source = (f"g from checkpoint.pt (iteration {iteration} of {run.pretrain_iters}, "
                   "pre-training still going)" if loop["phase"] == "pretrain" else

@@ -284,8 +284,10 @@ class TaskGenerator(nn.Module):
 
 
 def generator_score(log_q: torch.Tensor, discounted_return: torch.Tensor,
-                    use_inter_skill_diversity: bool, use_feasibility: bool) -> torch.Tensor:
-    """The per-episode part of J reaching theta_g by REINFORCE: log q(z|tau) + sum gamma^t r_t.
+                    use_inter_skill_diversity: bool, use_feasibility: bool,
+                    feasibility_weight: float = 1.0) -> torch.Tensor:
+    """The per-episode part of J reaching theta_g by REINFORCE:
+    log q(z|tau) + feasibility_weight * sum gamma^t r_t.
 
     Either term can be switched off for the ablations of the paper ("Ablation Study").
     """
@@ -293,7 +295,7 @@ def generator_score(log_q: torch.Tensor, discounted_return: torch.Tensor,
     if use_inter_skill_diversity:
         score = score + log_q
     if use_feasibility:
-        score = score + discounted_return
+        score = score + feasibility_weight * discounted_return
     return score
 
 
@@ -376,6 +378,10 @@ class GeneratorConfig(NetworkConfig):
     """Keep alpha H(w|z) in J and tune alpha (off: alpha = 0, the ablation without it)."""
     use_feasibility: bool = True
     """Keep E[sum gamma^t r_t] in J (off for the ablation without feasibility)."""
+    feasibility_weight: float = 1.0
+    """The feasibility term's weight in J (paper, eq. 2: an unweighted sum). Its scale against
+    log q(z|tau) (0 to -log K nats) depends on the reward's units, which the paper does not give:
+    ours pay 5 per metre of progress (tasks/README.md), so an episode's return is ~0.01-1."""
     baseline: Literal["leave_one_out", "none"] = "leave_one_out"
     """REINFORCE baseline. "leave_one_out" (our choice): for each episode, the mean score of the
     other episodes of its skill in the generator's window (`leave_one_out_baseline`). The score
@@ -395,10 +401,10 @@ class GeneratorLearner:
         self.device = torch.device(self.cfg.device)
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
-            self.generator = TaskGenerator(space, n_skills, self.cfg.hidden).to(self.device)
+            self.model = TaskGenerator(space, n_skills, self.cfg.hidden).to(self.device)
         self.log_alpha = torch.tensor(math.log(self.cfg.initial_alpha), device=self.device,
                                       requires_grad=True)
-        self.optimizer = torch.optim.Adam(self.generator.parameters(), lr=self.cfg.lr,
+        self.optimizer = torch.optim.Adam(self.model.parameters(), lr=self.cfg.lr,
                                           betas=self.cfg.betas, eps=self.cfg.eps, fused=True)
         self.alpha_optimizer = torch.optim.Adam([self.log_alpha], lr=self.cfg.alpha_lr,
                                                 betas=self.cfg.betas, eps=self.cfg.eps, fused=True)
@@ -422,7 +428,7 @@ class GeneratorLearner:
         since H is analytic; our choice).
         """
         cfg = self.cfg
-        n_skills = self.generator.n_skills
+        n_skills = self.model.n_skills
         z = torch.as_tensor(z, device=self.device).long()
         log_q = torch.as_tensor(log_q, device=self.device).float()
         returns = torch.as_tensor(discounted_return, device=self.device).float()
@@ -431,13 +437,13 @@ class GeneratorLearner:
                 else torch.as_tensor(index, device=self.device).long())
 
         score = generator_score(log_q, returns, cfg.use_inter_skill_diversity,
-                                cfg.use_feasibility)
+                                cfg.use_feasibility, cfg.feasibility_weight)
         baseline = (leave_one_out_baseline(z, score, n_skills) if cfg.baseline == "leave_one_out"
                     else torch.zeros_like(score))
         score, baseline, z, behaviour = score[rows], baseline[rows], z[rows], behaviour[rows]
-        log_prob = self.generator.log_prob(z, [params[i] for i in rows.tolist()])
+        log_prob = self.model.log_prob(z, [params[i] for i in rows.tolist()])
         weight = importance_weight(log_prob, behaviour, cfg.importance_clip)
-        entropy = self.generator.entropy(torch.arange(n_skills, device=self.device))
+        entropy = self.model.entropy(torch.arange(n_skills, device=self.device))
         alpha = self.alpha
         loss = generator_loss(log_prob, entropy, score, baseline, alpha, weight)
         self.optimizer.zero_grad(set_to_none=True)
@@ -456,7 +462,7 @@ class GeneratorLearner:
             "entropy": entropy.mean().item(),
             "entropy_min": entropy.min().item(),
             "entropy_max": entropy.max().item(),
-            "entropy_uniform": self.generator.max_entropy,
+            "entropy_uniform": self.model.max_entropy,
             "score": score.mean().item(),
             "advantage_mean": advantage.mean().item(),
             "advantage_std": advantage.std(correction=0).item(),
@@ -469,14 +475,14 @@ class GeneratorLearner:
         """A snapshot (deep copy) of all an update depends on: weights, log alpha, both
         optimisers."""
         return copy.deepcopy({
-            "generator": self.generator.state_dict(),
+            "generator": self.model.state_dict(),
             "log_alpha": self.log_alpha.detach(),
             "optimizer": self.optimizer.state_dict(),
             "alpha_optimizer": self.alpha_optimizer.state_dict(),
         })
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
-        self.generator.load_state_dict(state["generator"])
+        self.model.load_state_dict(state["generator"])
         with torch.no_grad():
             self.log_alpha.copy_(state["log_alpha"])
         self.optimizer.load_state_dict(state["optimizer"])

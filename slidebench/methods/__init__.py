@@ -15,7 +15,7 @@ from typing import Any
 
 _REGISTRY: dict[str, Callable[..., Any]] = {}
 _LEARNER_CONFIGS: dict[str, type] = {}
-_NOT_METHODS = {"protocol", "schema"}
+_NOT_METHODS = {"protocol", "schema", "hierarchy", "offpolicy"}   # modules of pieces
 
 
 def register(name: str, learner_configs: Mapping[str, type] | None = None

@@ -6,15 +6,15 @@ that would otherwise be retyped in every adapter:
 
 - `HierarchyConfig`: the learner sections of every method whose target stage is the shared
   hierarchy (the skills' SAC, pi_h's DQN), which each such method's config extends.
-- `SACTrainer`: one SAC learner fed from its own replay on the stage's schedule (add every step;
-  after `warmup` steps, `updates_per_step` updates on fresh uniform batches), with an optional
-  `IntrinsicReward` that relabels each batch's rewards (DIAYN, DADS). SLIDE's and Uniform's
-  pre-training, DIAYN's and DADS's pre-training and the flat SAC baseline all run through it.
+- `OffPolicyTrainer`: one learner fed from its own replay on the stage's schedule (add every
+  step; after `warmup` steps, `updates_per_step` updates on fresh uniform batches), with an
+  optional `IntrinsicReward` that relabels each batch's rewards (DIAYN, DADS). Every pre-training,
+  the flat SAC baseline and both learners of the target stage's hierarchy run through it.
 - `NetworkReward`: the body of an `IntrinsicReward` with one seeded network and its Adam optimiser,
   checkpointed with them (DIAYN's q(z|s), DADS's q(s'|s,z)).
-- `SkillMethod`: the protocol for methods whose target stage is the shared hierarchy (DQN over K
-  skills, skills finetuned): HRL (no pre-training), DIAYN and DADS (pre-training on an intrinsic
-  reward in tasks sampled uniformly from the family's space).
+- `SkillMethod`: the skeleton of methods whose target stage is the shared hierarchy (DQN over K
+  skills, skills finetuned): SLIDE and Uniform (pre-training in generated tasks), HRL (no
+  pre-training), DIAYN and DADS (pre-training on an intrinsic reward in uniform tasks).
 
 Modules whose name starts with "_" are not registered as methods (see `methods._discover`).
 """
@@ -31,14 +31,12 @@ import torch
 from torch import nn
 
 from slidebench.core import EnvInfo, Episode, ParamsChoice, Phase, Transition
-from slidebench.learners.buffer import ReplayBuffer
 from slidebench.learners.dqn import DQNConfig
 from slidebench.learners.nets import NetworkConfig
 from slidebench.learners.sac import SACConfig, SACLearner
 from slidebench.methods.hierarchy import SkillHierarchy
+from slidebench.methods.offpolicy import IntrinsicReward, OffPolicyTrainer
 from slidebench.methods.schema import Contract, MethodConfig, StageConfig
-
-Batch = dict[str, torch.Tensor]
 
 
 @dataclass(frozen=True)
@@ -57,22 +55,6 @@ def check_n_skills(k: int) -> int:
     if k < 1:
         raise ValueError(f"method.n_skills: got {k}, expected a positive integer")
     return k
-
-
-class IntrinsicReward(Protocol):
-    """A learned reward that replaces the environment's reward in a skill's SAC batches.
-
-    `relabel` sees one replay batch (obs, action, next_obs, discount, skill, ...), returns the
-    rewards [B] the SAC update should use and, as its own learning step, updates its model on the
-    batch. The rewards come from the model before that step (Algorithm 1's order in SLIDE: score,
-    then update; DIAYN's implementation does both in one pass on the same minibatch).
-    """
-
-    def relabel(self, batch: Batch) -> tuple[torch.Tensor, dict[str, float]]: ...
-
-    def state_dict(self) -> dict[str, Any]: ...
-
-    def load_state_dict(self, state: Mapping[str, Any]) -> None: ...
 
 
 class NetworkReward:
@@ -113,69 +95,78 @@ class NetworkReward:
         self.load_extra_state(state)
 
 
-class SACTrainer:
-    """A SAC learner trained off-policy from its own replay buffer on the stage's schedule.
-
-    Every transition is stored (with its skill index when the learner has skills); from the
-    `warmup`-th step on, each step takes `updates_per_step` updates, each on a fresh batch drawn
-    with `rng` (shared with the owner, so the owner's RNG stream stays one stream). With a
-    `reward`, each batch's rewards are replaced by the intrinsic ones before the update; a table
-    collision stays a terminal state for them too (measured, README "What differs from the paper":
-    DIAYN's and DADS's mean intrinsic rewards are positive from the start, so ending an episode
-    costs them reward and their skills learn to avoid the table; stored as a truncation instead,
-    they collided 5-30x more often). `capacity` (default: the stage's) bounds the replay.
-    """
-
-    def __init__(self, learner: SACLearner, stage: StageConfig, rng: np.random.Generator,
-                 reward: IntrinsicReward | None = None, prefix: str = "skill/",
-                 capacity: int | None = None) -> None:
-        self.learner, self.stage, self.rng = learner, stage, rng
-        self.reward, self.prefix = reward, prefix
-        layout = learner.layout
-        self.replay = ReplayBuffer(capacity or stage.replay_capacity, layout.flat_dim,
-                                   learner.act_dim, {"skill": 1} if learner.n_skills else None)
-        self.steps = 0
-
-    def observe(self, t: Transition, skill: int | None) -> dict[str, float]:
-        """Store one transition and, past the warmup, update; returns the last update's metrics."""
-        extra = {} if skill is None else {"skill": skill}
-        self.replay.add(t.obs, t.action, t.reward, t.next_obs, t.terminated, **extra)
-        self.steps += 1
-        if self.steps < self.stage.warmup:
-            return {}
-        metrics: dict[str, float] = {}
-        for _ in range(self.stage.updates_per_step):
-            batch = self.replay.sample(self.learner.cfg.batch_size, self.rng)
-            extra_metrics: dict[str, float] = {}
-            if self.reward is not None:
-                batch["reward"], extra_metrics = self.reward.relabel(batch)
-            metrics = {**{f"{self.prefix}{k}": v for k, v in self.learner.update(batch).items()},
-                       **extra_metrics}
-        return metrics
-
-    def state_dict(self) -> dict[str, Any]:
-        """The replay buffer and the step counter (the learner and the RNG belong to the owner)."""
-        return {"replay": self.replay.state_dict(), "steps": self.steps}
-
-    def load_state_dict(self, state: Mapping[str, Any]) -> None:
-        self.replay.load_state_dict(state["replay"])
-        self.steps = state["steps"]
-
-
 def refuse_skills(name: str, state: Mapping[str, Any]) -> None:
     """Methods without a pre-training stage have no artifact to start from."""
     if state:
         raise ValueError(f"pretrained: method {name!r} does not pre-train; it has no skills to load")
 
 
-class SkillActing:
-    """Acting shared by every skill method: in pre-training the episode's skill z drives the skill
-    policy; in the target stage the hierarchy picks a skill at every step."""
+class Stateful(Protocol):
+    def state_dict(self) -> dict[str, Any]: ...
 
-    skills: SACLearner
-    hierarchy: SkillHierarchy
-    z: int
-    _phase: Phase
+    def load_state_dict(self, state: Mapping[str, Any]) -> None: ...
+
+
+class SkillMethod:
+    """The skeleton of every method whose target stage is the shared `SkillHierarchy` (SLIDE,
+    Uniform, HRL, DIAYN, DADS).
+
+    Pre-training (when `pretrains`): each episode draws z ~ p(z) = Uniform(K) and a task from
+    `task_for(z)` (default None: w ~ Uniform(W)), runs pi_l(a|s,z) and trains it with SAC on the
+    task's reward, or on the `objective`'s intrinsic reward where there is one. Target stage: pi_h
+    picks z every step; the same SAC learner is finetuned on the target reward
+    (`stage.finetune_skills`). A subclass builds its sections, objective and pieces; `pieces()`
+    names what the pre-training artifact holds beside the skills, and this class holds everything
+    the loop calls.
+    """
+
+    pretrains = True
+    contract = Contract(metrics=("skill/",), spans_actions=True)
+    name = "skill-method"
+
+    def __init__(self, info: EnvInfo, n_skills: int, sac: SACConfig, dqn: DQNConfig,
+                 stage: StageConfig, seeds: tuple[int, int, int],
+                 objective: IntrinsicReward | None = None, pretrain_replay: int | None = None
+                 ) -> None:
+        """`seeds`: the skills', the hierarchy's and the method's own RNG's (`skill_seeds`);
+        `pretrain_replay` bounds the pre-training replay (default: the stage's capacity)."""
+        k = check_n_skills(n_skills)
+        self.info, self.n_skills, self.stage = info, k, stage
+        self.skills = SACLearner(info.layout, info.act_dim, k, sac, seeds[0], info.action_bounds)
+        self.hierarchy = SkillHierarchy(info, self.skills, k, dqn, stage, seeds[1])
+        self.rng = np.random.default_rng(seeds[2])
+        self.objective = objective
+        self.pretrainer = (OffPolicyTrainer.for_sac(self.skills, stage, self.rng, reward=objective,
+                                                    capacity=pretrain_replay)
+                           if self.pretrains else None)
+        self.z = 0
+        self._phase: Phase = "pretrain" if self.pretrains else "target"
+
+    @staticmethod
+    def skill_seeds(seed: int) -> tuple[int, int, int]:
+        """The three streams `__init__` takes, from a run's seed."""
+        a, b, c = (int(s) for s in np.random.SeedSequence(seed).generate_state(3))
+        return a, b, c
+
+    @staticmethod
+    def objective_seed(seed: int) -> int:
+        """The seed a subclass gives its objective's networks (a stream apart from the others)."""
+        return int(np.random.SeedSequence(seed).spawn(1)[0].generate_state(1)[0])
+
+    def task_for(self, z: int) -> ParamsChoice:
+        """The task of a pre-training episode of skill z (None: uniform over the family)."""
+        return None
+
+    def pieces(self) -> dict[str, Stateful]:
+        """What the pre-training artifact holds beside the skills, by name."""
+        return {} if self.objective is None else {"objective": self.objective}
+
+    # ----- protocol ---------------------------------------------------------------------------
+    def begin_episode(self, phase: Phase, rng: np.random.Generator) -> ParamsChoice:
+        if phase == "target":
+            return None
+        self.z = int(rng.integers(self.n_skills))
+        return self.task_for(self.z)
 
     def act(self, obs: np.ndarray, phase: Phase, explore: bool) -> np.ndarray:
         self._phase = phase
@@ -185,48 +176,6 @@ class SkillActing:
 
     def current_skill(self) -> int | None:
         return self.hierarchy.choice if self._phase == "target" else self.z
-
-
-class SkillMethod(SkillActing):
-    """The protocol for skill methods whose target stage is the shared `SkillHierarchy`.
-
-    Pre-training (when `pretrains`): each episode draws z ~ p(z) = Uniform(K) and a task
-    w ~ Uniform(W) (`begin_episode` returns None), runs pi_l(a|s,z) and trains it with SAC on the
-    `objective`'s intrinsic reward. Target stage: pi_h picks z every step; the same SAC learner
-    is finetuned on the target reward (`stage.finetune_skills`). Subclasses build the sections and
-    the objective; this class holds everything the loop calls.
-    """
-
-    pretrains = True
-    contract = Contract(metrics=("skill/",), spans_actions=True)
-    name = "skill-method"
-
-    def __init__(self, info: EnvInfo, n_skills: int, sac: SACConfig, dqn: DQNConfig,
-                 stage: StageConfig, seed: int, objective: IntrinsicReward | None = None) -> None:
-        if self.pretrains and objective is None:
-            raise ValueError(f"method {self.name!r} pre-trains and needs an intrinsic reward")
-        k = check_n_skills(n_skills)
-        seeds = [int(s) for s in np.random.SeedSequence(seed).generate_state(3)]
-        self.info, self.n_skills, self.stage = info, k, stage
-        self.skills = SACLearner(info.layout, info.act_dim, k, sac, seeds[0], info.action_bounds)
-        self.hierarchy = SkillHierarchy(info, self.skills, k, dqn, stage, seeds[1])
-        self.rng = np.random.default_rng(seeds[2])
-        self.objective = objective
-        self.pretrainer = (SACTrainer(self.skills, stage, self.rng, objective)
-                           if self.pretrains else None)
-        self.z = 0
-        self._phase: Phase = "pretrain" if self.pretrains else "target"
-
-    @staticmethod
-    def objective_seed(seed: int) -> int:
-        """The seed a subclass gives its objective's networks (a stream apart from the others)."""
-        return int(np.random.SeedSequence(seed).spawn(1)[0].generate_state(1)[0])
-
-    # ----- protocol ---------------------------------------------------------------------------
-    def begin_episode(self, phase: Phase, rng: np.random.Generator) -> ParamsChoice:
-        if phase == "pretrain":
-            self.z = int(rng.integers(self.n_skills))
-        return None
 
     def observe(self, transition: Transition, phase: Phase) -> dict[str, float]:
         if phase == "target":
@@ -240,22 +189,23 @@ class SkillMethod(SkillActing):
 
     # ----- checkpoints ------------------------------------------------------------------------
     def skills_state_dict(self) -> dict[str, Any]:
-        if not self.pretrains or self.objective is None:
+        if not self.pretrains:
             return {}
-        return {"skills": self.skills.state_dict(), "objective": self.objective.state_dict()}
+        return {"skills": self.skills.state_dict(),
+                **{key: piece.state_dict() for key, piece in self.pieces().items()}}
 
     def load_skills(self, state: Mapping[str, Any]) -> None:
-        if not self.pretrains or self.objective is None:
+        if not self.pretrains:
             refuse_skills(self.name, state)
             return
         self.skills.load_state_dict(state["skills"])
-        self.objective.load_state_dict(state["objective"])
+        for key, piece in self.pieces().items():
+            piece.load_state_dict(state[key])
 
     def state_dict(self) -> dict[str, Any]:
         state = {"skills": self.skills.state_dict(), "hierarchy": self.hierarchy.state_dict(),
-                 "rng": self.rng.bit_generator.state, "z": self.z}
-        if self.objective is not None:
-            state["objective"] = self.objective.state_dict()
+                 "rng": self.rng.bit_generator.state, "z": self.z,
+                 **{key: piece.state_dict() for key, piece in self.pieces().items()}}
         if self.pretrainer is not None:
             state["pretrain"] = self.pretrainer.state_dict()
         return state
@@ -265,7 +215,7 @@ class SkillMethod(SkillActing):
         self.hierarchy.load_state_dict(state["hierarchy"])
         self.rng.bit_generator.state = state["rng"]
         self.z = state["z"]
-        if self.objective is not None:
-            self.objective.load_state_dict(state["objective"])
+        for key, piece in self.pieces().items():
+            piece.load_state_dict(state[key])
         if self.pretrainer is not None:
             self.pretrainer.load_state_dict(state["pretrain"])

@@ -37,12 +37,12 @@ from slidebench.core import EnvInfo, ObsLayout
 from slidebench.learners.nets import NetworkConfig, ObjectCentricEncoder, mlp
 from slidebench.methods import register
 from slidebench.methods._skills import (
-    Batch,
     HierarchyConfig,
     NetworkReward,
     SkillMethod,
     check_n_skills,
 )
+from slidebench.methods.offpolicy import Batch
 from slidebench.methods.schema import configure
 
 _HALF_LOG_2PI = 0.5 * math.log(2.0 * math.pi)
@@ -242,4 +242,4 @@ class Dads(SkillMethod):
         objective = DadsReward(info.layout, check_n_skills(self.cfg.n_skills), self.cfg.dynamics,
                                self.objective_seed(seed))
         super().__init__(info, self.cfg.n_skills, self.cfg.sac, self.cfg.dqn, self.cfg.stage,
-                         seed, objective)
+                         self.skill_seeds(seed), objective)

@@ -29,12 +29,12 @@ from slidebench.core import EnvInfo, ObsLayout
 from slidebench.learners.nets import NetworkConfig, ObjectCentricEncoder, mlp
 from slidebench.methods import register
 from slidebench.methods._skills import (
-    Batch,
     HierarchyConfig,
     NetworkReward,
     SkillMethod,
     check_n_skills,
 )
+from slidebench.methods.offpolicy import Batch
 from slidebench.methods.schema import configure
 
 
@@ -122,4 +122,4 @@ class Diayn(SkillMethod):
         objective = DiaynReward(info.layout, check_n_skills(self.cfg.n_skills),
                                 self.cfg.discriminator, self.objective_seed(seed))
         super().__init__(info, self.cfg.n_skills, self.cfg.sac, self.cfg.dqn, self.cfg.stage,
-                         seed, objective)
+                         self.skill_seeds(seed), objective)

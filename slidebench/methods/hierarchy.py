@@ -18,24 +18,23 @@ from slidebench.core import EnvInfo, Transition
 from slidebench.learners.buffer import ReplayBuffer
 from slidebench.learners.dqn import DQNConfig, DQNLearner
 from slidebench.learners.sac import SACLearner
+from slidebench.methods.offpolicy import OffPolicyTrainer
 from slidebench.methods.schema import StageConfig
 
 
 class SkillHierarchy:
-    """pi_h (double DQN over skill indices) on top of a skill-conditioned SAC policy."""
+    """pi_h (double DQN over skill indices) on top of a skill-conditioned SAC policy; pi_h and
+    the finetuned skills each train on their own replay, on the stage's schedule."""
 
     def __init__(self, info: EnvInfo, skills: SACLearner, n_skills: int, dqn: DQNConfig,
                  stage: StageConfig, seed: int) -> None:
         self.skills, self.n_skills, self.stage = skills, n_skills, stage
         self.return_bound = info.return_bound
-        self.batch_size = dqn.batch_size
         self.high = DQNLearner(info.layout, n_skills, dqn, seed, stage_steps=info.target_iters)
-        obs_dim = info.layout.flat_dim
-        self.high_replay = ReplayBuffer(stage.replay_capacity, obs_dim, 1)   # action = z
-        self.skill_replay = ReplayBuffer(stage.replay_capacity, obs_dim, info.act_dim,
-                                         {"skill": 1})
         self.rng = np.random.default_rng(np.random.SeedSequence(seed).generate_state(1)[0])
-        self.steps = 0
+        high_replay = ReplayBuffer(stage.replay_capacity, info.layout.flat_dim, 1)   # action = z
+        self.high_trainer = OffPolicyTrainer(self.high, high_replay, stage, self.rng, "dqn/")
+        self.skill_trainer = OffPolicyTrainer.for_sac(skills, stage, self.rng, "skill/")
         self.choice = 0
 
     def act(self, obs: np.ndarray, explore: bool) -> np.ndarray:
@@ -44,32 +43,30 @@ class SkillHierarchy:
         return self.skills.act(obs, self.choice, deterministic=not explore)
 
     def observe(self, t: Transition) -> dict[str, float]:
-        self.steps += 1
-        self.high_replay.add(t.obs, np.array([self.choice], np.float32), t.reward, t.next_obs,
-                             t.terminated)
-        if self.stage.finetune_skills:
-            self.skill_replay.add(t.obs, t.action, t.reward, t.next_obs, t.terminated,
-                                  skill=self.choice)
+        self.high_trainer.store(t.obs, np.array([self.choice], np.float32), t.reward, t.next_obs,
+                                t.terminated)
+        finetune = self.stage.finetune_skills
+        if finetune:
+            self.skill_trainer.store(t.obs, t.action, t.reward, t.next_obs, t.terminated,
+                                     skill=self.choice)
         metrics: dict[str, float] = {}
-        if self.steps < self.stage.warmup:
+        if not self.high_trainer.ready:
             return metrics
         for _ in range(self.stage.updates_per_step):
-            metrics.update({f"dqn/{k}": v for k, v in self.high.update(
-                self.high_replay.sample(self.batch_size, self.rng)).items()})
+            metrics.update(self.high_trainer.update_once())
             metrics["dqn/return_bound"] = self.return_bound
-            if self.stage.finetune_skills:
-                metrics.update({f"skill/{k}": v for k, v in self.skills.update(
-                    self.skill_replay.sample(self.skills.cfg.batch_size, self.rng)).items()})
+            if finetune:
+                metrics.update(self.skill_trainer.update_once())
         return metrics
 
     def state_dict(self) -> dict[str, Any]:
-        return {"high": self.high.state_dict(), "high_replay": self.high_replay.state_dict(),
-                "skill_replay": self.skill_replay.state_dict(), "steps": self.steps,
-                "choice": self.choice, "rng": self.rng.bit_generator.state}
+        return {"high": self.high.state_dict(), "high_trainer": self.high_trainer.state_dict(),
+                "skill_trainer": self.skill_trainer.state_dict(), "choice": self.choice,
+                "rng": self.rng.bit_generator.state}
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
         self.high.load_state_dict(state["high"])
-        self.high_replay.load_state_dict(state["high_replay"])
-        self.skill_replay.load_state_dict(state["skill_replay"])
-        self.steps, self.choice = state["steps"], state["choice"]
+        self.high_trainer.load_state_dict(state["high_trainer"])
+        self.skill_trainer.load_state_dict(state["skill_trainer"])
+        self.choice = state["choice"]
         self.rng.bit_generator.state = state["rng"]

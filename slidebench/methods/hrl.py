@@ -42,4 +42,4 @@ class Hrl(SkillMethod):
             raise ValueError("method.stage.finetune_skills: hrl trains its skills only in the "
                              "target stage; false would leave them random")
         super().__init__(info, self.cfg.n_skills, self.cfg.sac, self.cfg.dqn, self.cfg.stage,
-                         seed)
+                         self.skill_seeds(seed))

@@ -2,7 +2,7 @@
 
 "It uses similar actor network and critic network as in our method except that the outputs are not
 conditioned on the skill index": the shared `SACLearner` with K = 0, fed by the shared
-`SACTrainer` on the stage's schedule. No pre-training, no hierarchy.
+`OffPolicyTrainer` on the stage's schedule. No pre-training, no hierarchy.
 """
 
 from __future__ import annotations
@@ -16,12 +16,13 @@ import numpy as np
 from slidebench.core import EnvInfo, Episode, ParamsChoice, Phase, Transition
 from slidebench.learners.sac import SACConfig, SACLearner
 from slidebench.methods import register
-from slidebench.methods._skills import SACTrainer, refuse_skills
+from slidebench.methods._skills import refuse_skills
+from slidebench.methods.offpolicy import OffPolicyTrainer
 from slidebench.methods.schema import Contract, MethodConfig, configure
 
 
 @dataclass(frozen=True)
-class SacConfig(MethodConfig):
+class FlatSACConfig(MethodConfig):
     """The flat SAC baseline has no settings of its own, only its `sac` and `stage` sections
     (`stage.finetune_skills` must stay true)."""
 
@@ -30,11 +31,11 @@ class SacConfig(MethodConfig):
 
 
 @register("sac")
-class Sac:
+class FlatSAC:
     """Flat SAC as a method adapter (see the module docstring)."""
 
     pretrains = False
-    config = SacConfig
+    config = FlatSACConfig
     contract = Contract(metrics=("sac/",), spans_actions=True)
 
     def __init__(self, info: EnvInfo, cfg: Mapping[str, Any], seed: int, device: str = "cpu"
@@ -47,7 +48,7 @@ class Sac:
         self.agent = SACLearner(info.layout, info.act_dim, 0, self.cfg.sac, seeds[0],
                                 info.action_bounds)
         self.rng = np.random.default_rng(seeds[1])
-        self.trainer = SACTrainer(self.agent, self.cfg.stage, self.rng, prefix="sac/")
+        self.trainer = OffPolicyTrainer.for_sac(self.agent, self.cfg.stage, self.rng, prefix="sac/")
 
     def begin_episode(self, phase: Phase, rng: np.random.Generator) -> ParamsChoice:
         return None

@@ -28,15 +28,13 @@ from typing import Any, Literal
 import numpy as np
 import torch
 
-from slidebench.core import EnvInfo, Episode, ParamsChoice, Phase, Transition
+from slidebench.core import EnvInfo, Episode, ParamsChoice, Phase
 from slidebench.learners.discriminator import DiscriminatorConfig, DiscriminatorLearner
 from slidebench.learners.generator import GeneratorConfig, GeneratorLearner
-from slidebench.learners.sac import SACLearner
 from slidebench.learners.trajectories import TrajectoryBuffer, discounted_return
 from slidebench.methods import register
-from slidebench.methods._skills import HierarchyConfig, SACTrainer, SkillActing, check_n_skills
-from slidebench.methods.hierarchy import SkillHierarchy
-from slidebench.methods.schema import Contract, StageConfig, configure
+from slidebench.methods._skills import HierarchyConfig, SkillMethod, Stateful, check_n_skills
+from slidebench.methods.schema import configure
 
 
 @dataclass(frozen=True)
@@ -73,60 +71,45 @@ class SlideConfig(HierarchyConfig):
 
 
 @register("slide")
-class Slide(SkillActing):
+class Slide(SkillMethod):
     """SLIDE as a method adapter (see the module docstring)."""
 
     pretrains = True
     config: type[SlideConfig] = SlideConfig
-    contract = Contract(metrics=("skill/",), spans_actions=True)
+    name = "slide"
 
     def __init__(self, info: EnvInfo, cfg: Mapping[str, Any], seed: int, device: str = "cpu"
                  ) -> None:
         self.cfg = configure(self.config, cfg, device)
-        self.stage: StageConfig = self.cfg.stage
         k = check_n_skills(self.cfg.n_skills)
         for key in ("episode_buffer", "generator_window", "pretrain_replay"):
             if getattr(self.cfg, key) < 1:
                 raise ValueError(f"method.{key}: got {getattr(self.cfg, key)}, expected a "
                                  "positive integer (episodes kept for q and g)")
         seeds = [int(s) for s in np.random.SeedSequence(seed).generate_state(5)]
-        self.info = info
-        self.skills = SACLearner(info.layout, info.act_dim, k, self.cfg.sac, seeds[0],
-                                 info.action_bounds)
+        # SAC on the task's own reward, from a replay of the generator's recent tasks
+        super().__init__(info, k, self.cfg.sac, self.cfg.dqn, self.cfg.stage,
+                         (seeds[0], seeds[3], seeds[4]),
+                         pretrain_replay=min(self.cfg.pretrain_replay, self.cfg.stage.replay_capacity))
         self.generator = GeneratorLearner(info.space, k, self.cfg.generator_learner, seeds[1])
         self.discriminator = DiscriminatorLearner(info.layout, info.act_dim, k,
                                                   self.cfg.discriminator, seeds[2])
         self.episodes = TrajectoryBuffer(self.cfg.episode_buffer, info.layout.flat_dim,
                                          info.act_dim, info.horizon)
-        self.hierarchy = SkillHierarchy(info, self.skills, k, self.cfg.dqn, self.stage, seeds[3])
-        self.rng = np.random.default_rng(seeds[4])
-        self.pretrainer = SACTrainer(self.skills, self.stage, self.rng,    # SAC on the task reward
-                                     capacity=min(self.cfg.pretrain_replay,
-                                                  self.stage.replay_capacity))
         self.batch = self.cfg.generator_learner.batch_size
-        self.z = 0
-        self._phase: Phase = "pretrain"
 
-    # ----- protocol ---------------------------------------------------------------------------
-    def begin_episode(self, phase: Phase, rng: np.random.Generator) -> ParamsChoice:
-        if phase == "target":
-            return None
-        self.z = int(rng.integers(self.cfg.n_skills))
-        if self.cfg.generator == "uniform":
-            return None
-        return self.generator.generator.as_params_callable(self.z)
+    def task_for(self, z: int) -> ParamsChoice:
+        return None if self.cfg.generator == "uniform" else self.generator.model.as_params_callable(z)
 
-    def observe(self, transition: Transition, phase: Phase) -> dict[str, float]:
-        if phase == "target":
-            return self.hierarchy.observe(transition)
-        return self.pretrainer.observe(transition, self.z)
+    def pieces(self) -> dict[str, Stateful]:
+        return {"generator": self.generator, "discriminator": self.discriminator}
 
     def end_episode(self, episode: Episode, phase: Phase) -> dict[str, float]:
         if phase == "target":
             return {}
         z = torch.tensor([self.z])
         with torch.no_grad():
-            behaviour = float(self.generator.generator.log_prob(z, [episode.params])[0])
+            behaviour = float(self.generator.model.log_prob(z, [episode.params])[0])
         slot = self.episodes.add(episode.obs, episode.actions, episode.rewards, self.z,
                                  episode.params, behaviour,
                                  discounted_return(episode.rewards, self.cfg.gamma))
@@ -147,27 +130,10 @@ class Slide(SkillActing):
                 window.generator_log_prob, torch.from_numpy(rows)).items()})
         return metrics
 
-    # ----- checkpoints ------------------------------------------------------------------------
-    def skills_state_dict(self) -> dict[str, Any]:
-        return {"skills": self.skills.state_dict(), "generator": self.generator.state_dict(),
-                "discriminator": self.discriminator.state_dict()}
-
-    def load_skills(self, state: Mapping[str, Any]) -> None:
-        self.skills.load_state_dict(state["skills"])
-        self.generator.load_state_dict(state["generator"])
-        self.discriminator.load_state_dict(state["discriminator"])
-
+    # ----- checkpoints: the skeleton's, plus the episodes q and g learn from ------------------
     def state_dict(self) -> dict[str, Any]:
-        return {**self.skills_state_dict(), **self.pretrainer.state_dict(),   # replay, steps
-                "episodes": self.episodes.state_dict(), "hierarchy": self.hierarchy.state_dict(),
-                "rng": self.rng.bit_generator.state, "z": self.z}
+        return {**super().state_dict(), "episodes": self.episodes.state_dict()}
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
-        self.load_skills(state)
-        self.pretrainer.load_state_dict(state)
+        super().load_state_dict(state)
         self.episodes.load_state_dict(state["episodes"])
-        self.hierarchy.load_state_dict(state["hierarchy"])
-        self.rng.bit_generator.state = state["rng"]
-        self.z = state["z"]
-
-

@@ -30,9 +30,25 @@ slidebench/results.py): each scale has its own folder, so a sweep file's runs at
 share a run directory.
 """
 
-from slidebench.sweep.launch import RunJob, Task, execute
-from slidebench.sweep.plan import PlannedRun, build_plan, plan_table
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from slidebench.sweep.spec import Sweep, SweepError, load_sweep
 
-__all__ = ["PlannedRun", "RunJob", "Sweep", "SweepError", "Task", "build_plan", "execute",
+if TYPE_CHECKING:
+    from slidebench.sweep.launch import RunJob, TrackedRun, execute
+    from slidebench.sweep.plan import PlannedRun, build_plan, plan_table
+
+_RUNNER = {"RunJob": "launch", "TrackedRun": "launch", "execute": "launch", "PlannedRun": "plan",
+           "build_plan": "plan", "plan_table": "plan"}
+
+
+def __getattr__(name: str) -> Any:
+    """The runner's names, imported on first use: they pull in hydra, torch and the methods, which
+    reading a sweep file (`slidebench.sweep.spec`, as the figures do) does not need."""
+    if name in _RUNNER:
+        return getattr(importlib.import_module(f"slidebench.sweep.{_RUNNER[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+__all__ = ["PlannedRun", "RunJob", "Sweep", "SweepError", "TrackedRun", "build_plan", "execute",
            "load_sweep", "plan_table"]

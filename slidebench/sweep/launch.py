@@ -95,7 +95,7 @@ def make_executor(sweep: Sweep) -> submitit.Executor:
 
 
 @dataclass
-class Task:
+class TrackedRun:
     """A planned run as the sweep tracks it."""
 
     run: PlannedRun
@@ -158,7 +158,7 @@ def _fmt_seconds(seconds: float) -> str:
 class Status:
     """The live status: counts, iterations done, ETA; a tqdm bar on a terminal, lines otherwise."""
 
-    def __init__(self, tasks: list[Task], stream: TextIO, every_s: float = 30.0) -> None:
+    def __init__(self, tasks: list[TrackedRun], stream: TextIO, every_s: float = 30.0) -> None:
         self.tasks, self.stream, self.every_s = tasks, stream, every_s
         self.started = time.time()
         self.at_start = sum(t.progress for t in tasks)
@@ -221,15 +221,15 @@ class Status:
             self.bar.close()
 
 
-def _initial(run: PlannedRun, state: str) -> Task:
-    task = Task(run, {"complete": "done", "not needed": "done", "running": "attached"}.get(
+def _initial(run: PlannedRun, state: str) -> TrackedRun:
+    task = TrackedRun(run, {"complete": "done", "not needed": "done", "running": "attached"}.get(
         state, "pending"))
     task.skipped = task.state == "done"
     task.progress = run.total if task.state == "done" else read_progress(run)
     return task
 
 
-def _finish(task: Task, status: Status, err: BaseException | None) -> None:
+def _finish(task: TrackedRun, status: Status, err: BaseException | None) -> None:
     if err is None and results.status(task.run.path) != "complete":
         err = RuntimeError(f"the job ended but {task.run.path}/status.json is not complete")
     if err is None:
@@ -243,7 +243,7 @@ def _finish(task: Task, status: Status, err: BaseException | None) -> None:
     status.event(f"FAILED   {task.run.name}: {task.error}\n         log: {task.log or 'above (in-process)'}")
 
 
-def _poll(tasks: list[Task], status: Status, debug: bool) -> None:
+def _poll(tasks: list[TrackedRun], status: Status, debug: bool) -> None:
     by_run = {id(t.run): t for t in tasks}
     for task in tasks:
         if task.state == "running" and task.job is not None:
@@ -268,13 +268,13 @@ def _poll(tasks: list[Task], status: Status, debug: bool) -> None:
                 status.event(f"FAILED   {task.run.name}: {task.error}")
 
 
-def _ready(tasks: list[Task]) -> list[Task]:
+def _ready(tasks: list[TrackedRun]) -> list[TrackedRun]:
     by_run = {id(t.run): t for t in tasks}
     return [t for t in tasks if t.state == "pending"
             and (t.run.needs is None or by_run[id(t.run.needs)].state == "done")]
 
 
-def _submit(executor: submitit.Executor, ready: Sequence[Task], array: bool) -> None:
+def _submit(executor: submitit.Executor, ready: Sequence[TrackedRun], array: bool) -> None:
     jobs_of = [RunJob(t.run.to_run_config(), t.run.imports) for t in ready]
     if array and len(ready) > 1:
         with executor.batch():
@@ -286,7 +286,7 @@ def _submit(executor: submitit.Executor, ready: Sequence[Task], array: bool) -> 
 
 
 def execute(sweep: Sweep, plan: list[PlannedRun], stream: TextIO | None = None,
-            poll_s: float | None = None) -> list[Task]:
+            poll_s: float | None = None) -> list[TrackedRun]:
     """Run every job of the plan that is not complete yet; returns the tasks with their outcome.
 
     Progress and failures are written to `stream` (default stdout) as they happen.
