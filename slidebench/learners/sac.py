@@ -64,13 +64,13 @@ class SACConfig(NetworkConfig):
     that outweighs per-step distance rewards of a few centimetres until alpha has decayed)."""
     target_entropy: float | None = None
     """Entropy the temperature is tuned towards; None means -act_dim (SAC paper, v2)."""
-    entropy_reward: bool = False
-    """Add the entropy bonus -alpha * log pi(a'|s') to the critic's target (the SAC paper) or
-    keep it in the actor's loss only (our choice, as in Yu, Zhang & Xu 2022, "Do you need the
-    entropy reward (in practice)?"). At the target entropy -act_dim the bonus is negative every
-    step, so with task rewards near 0 it pays a skill to end its episode by colliding with the
-    table (terminal, paper "Experiments"): SLIDE's 500k PushEnv pre-training with it on shrank
-    the mean episode from 20 steps to 4.7 (README, "Paper-budget spot check")."""
+    entropy_reward: bool = True
+    """Add the entropy bonus -alpha * log pi(a'|s') to the critic's target (the SAC paper's soft
+    backup); false keeps it in the actor's loss only (as in Yu, Zhang & Xu 2022, "Do you need the
+    entropy reward (in practice)?"). Where a terminal state ends a stream of negative bonuses it
+    pays for ending episodes (tests/test_sac.py), but that is not what makes SLIDE's PushEnv
+    skills crash into the table: without the bonus they started sooner (mean episode 9 steps at
+    100-125k iterations against 20 with it; README, "Paper-budget spot check")."""
     log_std_bounds: tuple[float, float] = (-5.0, 2.0)
     """Range the actor's log-std is squashed into with a tanh (CleanRL's values)."""
     compile: bool = False
