@@ -1,9 +1,9 @@
-task: TidyEnv-A
+task: PushEnv-A
 seed: 0
 device: cpu
 compile: true
 threads: 1
-run_dir: results/paper/spotcheck/slide/TidyEnv/default/seed0
+run_dir: results/paper/spotcheck/slide/PushEnv/default/seed0
 results_dir: results
 pretrained: null
 pretrain_only: true
@@ -25,6 +25,7 @@ method:
     tau: 0.005
     init_alpha: 0.1
     target_entropy: null
+    entropy_reward: true
     log_std_bounds:
     - -5.0
     - 2.0
@@ -60,6 +61,7 @@ method:
     use_inter_skill_diversity: true
     use_intra_skill_diversity: true
     use_feasibility: true
+    feasibility_weight: 1.0
     baseline: leave_one_out
     importance_clip: 2.0
   discriminator:
