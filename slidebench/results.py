@@ -19,17 +19,13 @@ import gzip
 import json
 import os
 from collections.abc import Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 import yaml
 
-RESULT_COLUMNS = ("sweep", "method", "task", "variant", "seed", "iteration", "average_return",
-                  "std_return", "episodes", "status")
-RUN_COLUMNS = ("sweep", "method", "task", "variant", "seed", "status", "evaluations", "last_iteration",
-               "final_return", "error", "path")
 LOCK_NAME = ".lock"
 
 
@@ -42,6 +38,13 @@ class RunKey:
     task: str
     variant: str
     seed: int
+
+
+RUN_KEYS = tuple(f.name for f in fields(RunKey))
+"""The columns that identify a run (sweep, method, task, variant, seed): its place in the layout."""
+RESULT_COLUMNS = (*RUN_KEYS, "iteration", "average_return", "std_return", "episodes", "status")
+"""The columns of `load`: the data contract the figures read."""
+RUN_COLUMNS = (*RUN_KEYS, "status", "evaluations", "last_iteration", "final_return", "error", "path")
 
 
 NOT_IDENTITY = ("run_dir", "results_dir", "scale", "pretrained", "progress")
@@ -179,8 +182,7 @@ def load(root: str | Path, sweep: str | None = None) -> pd.DataFrame:
         evals = read_eval(path)
         if evals.empty:
             continue
-        for column, value in (("sweep", key.sweep), ("method", key.method), ("task", key.task),
-                              ("variant", key.variant), ("seed", key.seed), ("status", status(path))):
+        for column, value in {**vars(key), "status": status(path)}.items():
             evals[column] = value
         frames.append(evals)
     if not frames:

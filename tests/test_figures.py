@@ -1,14 +1,15 @@
 """Figures, missing-run reporting, the command dispatcher and the report's verdict rules.
 
 Every figure is built from a small synthetic results fixture (slidebench.figures.synthetic), in the
-shape `slidebench.results.load` returns; where that loader exists, also through a results tree.
+shape `slidebench.results.load` returns, and through a results tree read by that loader.
 """
 
 from __future__ import annotations
 
 import ast
-import importlib.util
 import json
+import subprocess
+import sys
 import warnings
 from pathlib import Path
 
@@ -21,6 +22,9 @@ from slidebench.figures import data, fig6, fig7, plotting, profiles, report, sum
 from slidebench.figures.data import MissingRunsError
 from slidebench.figures.report import Verdict
 from slidebench.figures.stats import Interval
+from slidebench.results import RESULT_COLUMNS, RUN_KEYS
+from slidebench.sweep import spec
+from slidebench.sweep.spec import SweepError
 
 ITERS = (0, 500, 1000, 1500, 2000)
 REPS = {"reps": 500}
@@ -71,7 +75,7 @@ def test_fig7_builds(tmp_path: Path, frame: pd.DataFrame, oracle: pd.DataFrame) 
 
 
 def test_profile_builds(tmp_path: Path, frame: pd.DataFrame, oracle: pd.DataFrame) -> None:
-    final, missing = summary.final_scores(frame, oracle, data.default_grid("comparison"))
+    final, missing = summary.final_scores(frame, oracle, data.expected_grid("comparison"))
     assert not missing and len(final) == 6 * 6 * 5
     _built(profiles.draw(final, tmp_path, reps=200), "profile")
 
@@ -82,7 +86,7 @@ def test_the_same_results_redraw_byte_identical_files(tmp_path: Path, frame: pd.
     """No creation dates, no random jitter: redrawing committed figures shows no diff."""
     def draw(out: Path) -> list[Path]:
         if figure == "profile":
-            final, _ = summary.final_scores(frame, oracle, data.default_grid("comparison"))
+            final, _ = summary.final_scores(frame, oracle, data.expected_grid("comparison"))
             return profiles.draw(final, out, reps=200)
         return {"fig6": fig6, "fig7": fig7}[figure].draw(frame, oracle, out)
     first, second = draw(tmp_path / "a"), draw(tmp_path / "b")
@@ -198,18 +202,37 @@ def test_a_stale_oracle_table_is_flagged_and_refreshed_only_then(tmp_path: Path,
 
 def test_runs_beyond_the_grid_are_not_drawn_and_columns_are_checked(frame: pd.DataFrame) -> None:
     extra = pd.concat([frame, frame[frame["seed"] == 0].assign(seed=9)], ignore_index=True)
-    rows, missing = data.complete_runs(extra, data.default_grid("comparison"))
+    rows, missing = data.complete_runs(extra, data.expected_grid("comparison"))
     assert not missing and set(rows["seed"]) == {0, 1, 2, 3, 4}
     with pytest.raises(ValueError, match="average_return"):
         data.check_columns(frame.drop(columns=["average_return"]))
+    # one column contract: the loader's; the figures read all of it but `episodes`
+    assert data.RUN_KEYS == RUN_KEYS
+    assert [c for c in RESULT_COLUMNS if c != "episodes"] == list(data.COLUMNS)
 
 
-def test_expected_grid_reads_a_sweep_file_and_defaults_otherwise(tmp_path: Path) -> None:
-    repo_sweeps = Path(data.__file__).resolve().parents[2] / "sweeps"
-    for sweep in data.SWEEPS:          # the repository's sweep files agree with the agreed names
-        if (repo_sweeps / f"{sweep}.yaml").is_file():
-            pd.testing.assert_frame_equal(data.expected_grid(sweep, repo_sweeps), data.default_grid(sweep))
-    assert len(data.expected_grid("comparison", tmp_path)) == 6 * 6 * 5
+def test_expected_grid_is_the_sweep_files_grid(tmp_path: Path) -> None:
+    """The figures expect the runs the sweep files name, read by the sweep runner's parser (the
+    same variant names, so the same results folders); without a file in --sweeps, the checkout's."""
+    # the checkout's sweep files hold the paper's grid
+    assert data.METHODS == ("slide", "sac", "hrl", "diayn", "dads", "uniform")
+    assert data.TARGETS == ("PushEnv-A", "PushEnv-B", "PushEnv-C", "TidyEnv-A", "TidyEnv-B", "TidyEnv-C")
+    assert data.SEEDS == (0, 1, 2, 3, 4) and data.ABLATION_TASK == "PushEnv-A"
+    assert data.ABLATIONS == {
+        "ablation_terms": ("full", "no_inter_skill_diversity", "no_intra_skill_diversity", "no_feasibility"),
+        "ablation_skills": ("K1", "K4", "K16", "K64", "K256"),
+        "ablation_entropy": ("H1", "H2", "H3", "H4", "H5")}
+    checkout = spec.sweeps_dir()
+    for sweep in data.SWEEPS:
+        sweep_file = spec.load_sweep(checkout / f"{sweep}.yaml", methods=None, tasks=None, scales=None)
+        grid = data.expected_grid(sweep, tmp_path)                  # no file there: the checkout's
+        pd.testing.assert_frame_equal(grid, data.expected_grid(sweep, checkout))
+        pd.testing.assert_frame_equal(grid, data.expected_grid(sweep))
+        assert list(grid.columns) == list(RUN_KEYS) and set(grid["sweep"]) == {sweep}
+        assert list(dict.fromkeys(grid["variant"])) == list(sweep_file.variants)
+        assert len(grid) == (len(sweep_file.methods) * len(sweep_file.tasks) * len(sweep_file.variants)
+                             * len(sweep_file.seeds))
+    assert len(data.expected_grid("comparison")) == 6 * 6 * 5
     (tmp_path / "ablation_skills.yaml").write_text(
         "methods: [slide]\ntasks: [PushEnv-A]\nseeds: [0, 1, 2]\n"
         "axes:\n  skills: {K1: [method.n_skills=1], K64: [method.n_skills=64]}\n")
@@ -218,14 +241,21 @@ def test_expected_grid_reads_a_sweep_file_and_defaults_otherwise(tmp_path: Path)
     (tmp_path / "comparison.yaml").write_text("methods: [slide, sac]\ntasks: [PushEnv-B]\nseeds: [0]\n")
     grid = data.expected_grid("comparison", tmp_path)
     assert list(grid["method"]) == ["slide", "sac"] and set(grid["variant"]) == {"default"}
-    assert data.axis_variants({"a": {"x": [], "y": []}, "b": {"p": []}}) == ["x-p", "y-p"]
+    (tmp_path / "ablation_entropy.yaml").write_text(        # a method the registry lacks is fine here
+        "methods: [mine]\ntasks: [PushEnv-A]\nseeds: [0]\ndefaults: {scale: huge}\n"
+        "axes:\n  a: {x: [], y: []}\n  b: {p: []}\n")
+    grid = data.expected_grid("ablation_entropy", tmp_path)
+    assert list(grid["variant"]) == ["x-p", "y-p"] and set(grid["method"]) == {"mine"}
     (tmp_path / "ablation_terms.yaml").write_text("grid: [something, else]\n")
-    assert len(data.expected_grid("ablation_terms", tmp_path)) == 4 * 5
-    with pytest.raises(ValueError, match="unknown sweep"):
-        data.default_grid("nope")
+    with pytest.raises(SweepError, match="unknown key"):          # the sweep runner's own error
+        data.expected_grid("ablation_terms", tmp_path)
     (tmp_path / "ablation_skills.yaml").write_text(
-        "seeds: [0, 0, 1]\naxes:\n  skills: {K1: [method.n_skills=1]}\n")
-    assert list(data.expected_grid("ablation_skills", tmp_path)["seed"]) == [0, 1]  # one run per seed
+        "methods: [slide]\ntasks: [PushEnv-A]\nseeds: [0, 0, 1]\n"
+        "axes:\n  skills: {K1: [method.n_skills=1]}\n")
+    with pytest.raises(SweepError, match="seeds repeated"):
+        data.expected_grid("ablation_skills", tmp_path)
+    with pytest.raises(ValueError, match="unknown sweep"):
+        data.expected_grid("nope")
 
 
 def test_a_run_with_fewer_evaluations_than_its_sweep_is_named(frame: pd.DataFrame) -> None:
@@ -259,6 +289,12 @@ def test_figures_do_not_import_methods() -> None:
             names = ([a.name for a in node.names] if isinstance(node, ast.Import)
                      else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
             assert not any(n.startswith("slidebench.methods") for n in names), path
+    # nor through what they import: the sweep files are read by slidebench.sweep.spec, whose
+    # package leaves the runner (hydra, torch, the methods) unimported until it is used
+    code = ("import sys, slidebench.figures.data; print(sorted(m for m in "
+            "('slidebench.methods', 'slidebench.sweep.plan', 'hydra') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
 
 
 # --------------------------------------------------------------------------------------------
@@ -298,8 +334,6 @@ def test_all_commands_from_the_loader(tmp_path: Path, frame: pd.DataFrame, oracl
     assert "comparison/slide/PushEnv-A/default/seed2" in capsys.readouterr().err
 
 
-@pytest.mark.skipif(importlib.util.find_spec("slidebench.results") is None,
-                    reason="slidebench.results (issue 5) not written yet")
 def test_through_the_results_loader(tmp_path: Path, oracle: pd.DataFrame) -> None:
     small = synthetic.synthetic_frame(iterations=ITERS, sweeps=("comparison",))
     root = synthetic.write_tree(small, tmp_path / "results")

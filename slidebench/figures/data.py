@@ -2,9 +2,15 @@
 
 Everything here reads a results root, one scale's folder such as results/mini (never trains, never
 imports `slidebench.methods`). The one data shape is the long DataFrame of
-`slidebench.results.load(root)`: columns `COLUMNS`, one row per evaluation point of one run, a run
-being identified by `RUN_KEYS`. Runs live in `<root>/<sweep>/<method>/<task>/<variant>/seed<k>/`
-(eval.csv, status.json, config.yaml).
+`slidebench.results.load(root)`: columns `results.RESULT_COLUMNS` (the figures read `COLUMNS`, all
+of them but `episodes`), one row per evaluation point of one run, a run being identified by
+`RUN_KEYS`. Runs live in `<root>/<sweep>/<method>/<task>/<variant>/seed<k>/` (eval.csv,
+status.json, config.yaml).
+
+The runs a figure expects are the grid of its sweep file (sweeps/<sweep>.yaml), read by the sweep
+runner's own parser (`slidebench.sweep.spec.load_sweep`), so methods, tasks, seeds and variant
+names (= results folders) are the ones the sweep writes; `METHODS`, `TARGETS`, `SEEDS`,
+`ABLATIONS` and `ABLATION_TASK` are the checkout's sweep files' grids.
 
 A run that the expected grid names but the results lack (or hold unfinished) is never silently
 dropped: `check_runs` names it, and `complete_runs` raises `MissingRunsError` naming them in a few
@@ -16,7 +22,6 @@ figure mark them as missing. Results holding no run of a figure's sweeps at all 
 from __future__ import annotations
 
 import hashlib
-import itertools
 import json
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
@@ -27,27 +32,57 @@ from typing import Any
 import pandas as pd
 import yaml
 
-COLUMNS = ("sweep", "method", "task", "variant", "seed", "iteration", "average_return", "std_return",
-           "status")
-RUN_KEYS = ("sweep", "method", "task", "variant", "seed")
+from slidebench import results
+from slidebench.sweep import spec
 
-METHODS = ("slide", "sac", "hrl", "diayn", "dads", "uniform")
+RUN_KEYS = results.RUN_KEYS
+COLUMNS = tuple(c for c in results.RESULT_COLUMNS if c != "episodes")
+"""The columns of the results contract (`results.RESULT_COLUMNS`) that the figures read: all but
+`episodes`, which no figure uses (so frames built for the figures, slidebench.figures.synthetic,
+may leave it out). `check_columns` asks for these."""
+
 METHOD_LABELS = {"slide": "SLIDE (ours)", "sac": "SAC", "hrl": "HRL", "diayn": "DIAYN", "dads": "DADS",
                  "uniform": "Uniform"}
-TARGETS = ("PushEnv-A", "PushEnv-B", "PushEnv-C", "TidyEnv-A", "TidyEnv-B", "TidyEnv-C")
-SEEDS = (0, 1, 2, 3, 4)           # the paper: "the evaluation across 5 runs"
-ABLATION_TASK = "PushEnv-A"       # the paper's ablations are all on PushEnv-A
 
-COMPARISON = "comparison"
-ABLATIONS: dict[str, tuple[str, ...]] = {
-    "ablation_terms": ("full", "no_inter_skill_diversity", "no_intra_skill_diversity", "no_feasibility"),
-    "ablation_skills": ("K1", "K4", "K16", "K64", "K256"),
-    "ablation_entropy": ("H1", "H2", "H3", "H4", "H5"),
-}
-SWEEPS = (COMPARISON, *ABLATIONS)
-DEFAULT_VARIANT = "default"
+COMPARISON = "comparison"                                             # Fig. 6's sweep
+ABLATION_SWEEPS = ("ablation_terms", "ablation_skills", "ablation_entropy")   # Fig. 7's, a panel each
+SWEEPS = (COMPARISON, *ABLATION_SWEEPS)
+DEFAULT_VARIANT = spec.DEFAULT_VARIANT
 ORACLE_FILE = "oracle.csv"
 DEFAULT_RESULTS = Path("results/mini")   # the figures' default: where the scale=mini sweeps write
+
+
+def read_sweep(sweep: str, sweeps_dir: str | Path | None = None) -> spec.Sweep:
+    """One of the figures' sweeps (`SWEEPS`) as the sweep runner reads it: `sweeps_dir/<sweep>.yaml`
+    where that file exists, else the checkout's sweeps/<sweep>.yaml.
+
+    Parsed and checked by `slidebench.sweep.spec.load_sweep` (a malformed file is its SweepError),
+    except that method, task and scale names are not checked against the registry, which would
+    import slidebench.methods. Command-line grid overrides given to the sweep (`seeds=[0]`) are
+    not seen: the figures then name the seeds that were not run.
+    """
+    if sweep not in SWEEPS:
+        raise ValueError(f"unknown sweep {sweep!r}; known: {', '.join(SWEEPS)}")
+    path = Path(sweeps_dir) / f"{sweep}.yaml" if sweeps_dir is not None else None
+    if path is None or not path.is_file():
+        path = spec.sweeps_dir() / f"{sweep}.yaml"
+    return spec.load_sweep(path, methods=None, tasks=None, scales=None)
+
+
+def _only(values: Iterable[str], what: str) -> str:
+    distinct = list(dict.fromkeys(values))
+    if len(distinct) != 1:
+        raise spec.SweepError(f"the figures expect one {what}, the sweep files give {distinct}")
+    return distinct[0]
+
+
+_CHECKOUT = {s: read_sweep(s) for s in SWEEPS}
+METHODS = _CHECKOUT[COMPARISON].methods          # legend and colour order (SLIDE first)
+TARGETS = _CHECKOUT[COMPARISON].tasks
+SEEDS = _CHECKOUT[COMPARISON].seeds              # the paper: "the evaluation across 5 runs"
+ABLATIONS: dict[str, tuple[str, ...]] = {s: tuple(_CHECKOUT[s].variants) for s in ABLATION_SWEEPS}
+ABLATION_TASK = _only((t for s in ABLATION_SWEEPS for t in _CHECKOUT[s].tasks),
+                      "target task of the ablations")   # the paper's ablations are all on PushEnv-A
 
 
 def is_default_results(root: str | Path) -> bool:
@@ -129,18 +164,8 @@ class MissingRun:
 
 
 def load_results(root: str | Path) -> pd.DataFrame:
-    """`slidebench.results.load(root)`, checked against the contract's columns.
-
-    The loader is another module's (issue 5); it is imported here, lazily, so that the figures
-    package imports (and its tests run on DataFrame fixtures) before that module exists.
-    """
-    try:
-        from slidebench import results
-    except ImportError as err:  # pragma: no cover - depends on the other issue's progress
-        raise RuntimeError("slidebench.results (the results loader, issue 5) is not available: "
-                           f"{err}") from err
-    frame = results.load(Path(root))
-    return check_columns(frame)
+    """`slidebench.results.load(root)`, checked against the columns the figures read."""
+    return check_columns(results.load(Path(root)))
 
 
 def check_columns(frame: pd.DataFrame) -> pd.DataFrame:
@@ -156,70 +181,13 @@ def check_columns(frame: pd.DataFrame) -> pd.DataFrame:
 # The expected grid
 
 
-def default_grid(sweep: str) -> pd.DataFrame:
-    """The runs a sweep is expected to hold, by the names agreed in the issue (RUN_KEYS columns)."""
-    if sweep == COMPARISON:
-        rows = [(sweep, m, t, DEFAULT_VARIANT, s) for m in METHODS for t in TARGETS for s in SEEDS]
-    elif sweep in ABLATIONS:
-        rows = [(sweep, "slide", ABLATION_TASK, v, s) for v in ABLATIONS[sweep] for s in SEEDS]
-    else:
-        raise ValueError(f"unknown sweep {sweep!r}; known: {', '.join(SWEEPS)}")
+def expected_grid(sweep: str, sweeps_dir: str | Path | None = None) -> pd.DataFrame:
+    """The runs of `sweep` (RUN_KEYS columns): the grid of its sweep file (`read_sweep`), every
+    method, task, variant and seed, in the sweep file's order."""
+    grid = read_sweep(sweep, sweeps_dir)
+    rows = [(sweep, m, t, v, k) for m in grid.methods for t in grid.tasks for v in grid.variants
+            for k in grid.seeds]
     return pd.DataFrame(rows, columns=list(RUN_KEYS))
-
-
-def _as_list(value: Any) -> list[Any] | None:
-    if value is None:
-        return None
-    if isinstance(value, int) and not isinstance(value, bool):
-        return list(range(value))
-    if isinstance(value, str):
-        return [value]
-    if isinstance(value, Mapping):
-        return list(value)
-    return list(value)
-
-
-def axis_variants(axes: Any) -> list[str] | None:
-    """Variant names of a sweep file's `axes` ({axis: {variant: [overrides]}}): the product of the
-    axes' variant names joined with '-', as slidebench/sweep/spec.py names the results folders;
-    ["default"] with no axes; None when `axes` is not in that shape."""
-    if not axes:
-        return [DEFAULT_VARIANT]
-    if not isinstance(axes, Mapping) or not all(isinstance(o, Mapping) and o for o in axes.values()):
-        return None
-    return ["-".join(combo) for combo in itertools.product(*[[str(n) for n in o] for o in axes.values()])]
-
-
-def expected_grid(sweep: str, sweeps_dir: str | Path | None = "sweeps") -> pd.DataFrame:
-    """The runs of `sweep`: the default grid, with methods, tasks, seeds and variants taken from
-    `sweeps/<sweep>.yaml` where that file names them.
-
-    The sweep-file format is the sweep runner's (slidebench/sweep/__init__.py): top-level
-    `methods`, `tasks`, `seeds` lists and `axes` ({axis: {variant: [overrides]}}). It is read here
-    with plain YAML (the runner's own loader checks methods against the registry, which would
-    import slidebench.methods); whatever is not in that shape is left to the defaults. This is the
-    one place to adapt if the format changes. Command-line grid overrides given to the sweep
-    (`seeds=[0]`) are not seen: the figures then name the seeds that were not run.
-    """
-    grid = default_grid(sweep)
-    path = Path(sweeps_dir) / f"{sweep}.yaml" if sweeps_dir is not None else None
-    if path is None or not path.is_file():
-        return grid
-    spec = yaml.safe_load(path.read_text()) or {}
-    if not isinstance(spec, Mapping):
-        return grid
-    axes = {"method": _as_list(spec.get("methods")), "task": _as_list(spec.get("tasks")),
-            "variant": axis_variants(spec.get("axes")) if "axes" in spec else None,
-            "seed": _as_list(spec.get("seeds"))}
-    if not any(v is not None for v in axes.values()):
-        return grid
-    defaults = {k: list(dict.fromkeys(grid[k])) for k in ("method", "task", "variant", "seed")}
-    values = {k: (v if v is not None and all(isinstance(x, str | int) for x in v) else defaults[k])
-              for k, v in axes.items()}
-    rows = [(sweep, m, t, v, int(s)) for m in values["method"] for t in values["task"]
-            for v in values["variant"] for s in values["seed"]]
-    # a value listed twice (seeds: [0, 0, 1]) names one run, not two that would each be counted
-    return pd.DataFrame(list(dict.fromkeys(rows)), columns=list(RUN_KEYS))
 
 
 # ---------------------------------------------------------------------------------------------

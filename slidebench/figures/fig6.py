@@ -51,7 +51,7 @@ def draw(frame: pd.DataFrame, oracle: pd.DataFrame | None, out: str | Path, *,
 
     Raises MissingRunsError naming every expected run that is absent or unfinished, unless
     `allow_missing`, in which case each panel notes what it lacks."""
-    expected = data.default_grid(COMPARISON) if expected is None else expected
+    expected = data.expected_grid(COMPARISON) if expected is None else expected
     rows, missing = data.complete_runs(frame[frame["sweep"] == COMPARISON], expected,
                                        allow_missing=allow_missing, root=root)
     data.check_oracle_for("Fig. 6", oracle, allow_missing)

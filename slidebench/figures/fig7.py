@@ -22,7 +22,7 @@ import seaborn as sns
 from matplotlib.figure import Figure
 
 from slidebench.figures import data, stats
-from slidebench.figures.data import ABLATION_TASK, ABLATIONS
+from slidebench.figures.data import ABLATION_SWEEPS, ABLATION_TASK
 from slidebench.figures.plotting import ORACLE_STYLE, palette, parse, save
 
 NAME = "fig7"
@@ -46,7 +46,7 @@ def variant_label(variant: str) -> str:
 
 def expected_grid(sweeps_dir: str | Path | None = None) -> pd.DataFrame:
     """The three ablation sweeps' expected runs in one grid."""
-    return pd.concat([data.expected_grid(s, sweeps_dir) for s in ABLATIONS], ignore_index=True)
+    return pd.concat([data.expected_grid(s, sweeps_dir) for s in ABLATION_SWEEPS], ignore_index=True)
 
 
 def skipped_line(absent: Sequence[str], root: str | Path | None = None) -> str:

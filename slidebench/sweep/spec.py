@@ -22,6 +22,8 @@ LAUNCHERS = ("local", "slurm", "debug")
 FILE_KEYS = ("description", "methods", "tasks", "seeds", "axes", "overrides", "defaults")
 DEFAULT_KEYS = ("scale", "launcher", "results_dir", "local", "slurm")
 GRID_KEYS = ("methods", "tasks", "seeds", "variants")
+DEFAULT_VARIANT = "default"
+"""The one variant (and results folder) of a sweep without axes."""
 # Run-config keys the sweep sets itself; overriding them would break the results layout.
 RESERVED = {"task": "tasks=[...]", "seed": "seeds=[...]", "method": "methods=[...]",
             "run_dir": "results_dir=PATH", "results_dir": "results_dir=PATH",
@@ -169,7 +171,7 @@ def _overrides(where: str, value: Any) -> tuple[str, ...]:
 def _variants(where: str, axes: Any) -> dict[str, tuple[str, ...]]:
     """The product of the axes: variant names joined with '-', overrides concatenated."""
     if not axes:
-        return {"default": ()}
+        return {DEFAULT_VARIANT: ()}
     if not isinstance(axes, dict):
         raise SweepError(f"{where}: expected a mapping axis -> {{variant: [overrides]}}, got {axes!r}")
     levels = []
@@ -238,12 +240,13 @@ def split_cli(args: Sequence[str]) -> tuple[dict[str, Any], tuple[str, ...]]:
     return sweep, tuple(runs)
 
 
-def load_sweep(path: str | Path, args: Sequence[str] = (), *, methods: Sequence[str],
-               tasks: Sequence[str], scales: Sequence[str]) -> Sweep:
+def load_sweep(path: str | Path, args: Sequence[str] = (), *, methods: Sequence[str] | None,
+               tasks: Sequence[str] | None, scales: Sequence[str] | None) -> Sweep:
     """Read and check a sweep file with command-line overrides (the latter win).
 
     `methods`, `tasks`, `scales`: the valid choices (registered methods, target tasks, scale
-    configs); passed in so that this module stays free of torch and MuJoCo.
+    configs); passed in so that this module stays free of torch and MuJoCo. None: those names are
+    not checked (for readers of a sweep's grid, such as the figures, that do not run it).
     """
     path = Path(path)
     data = _read(path)
@@ -264,11 +267,11 @@ def load_sweep(path: str | Path, args: Sequence[str] = (), *, methods: Sequence[
             raise SweepError(f"{path}: the grid needs {key}: [...]")
     chosen_methods = _string_list("methods", grid["methods"])
     for m in chosen_methods:
-        if m not in methods:
+        if methods is not None and m not in methods:
             raise SweepError(f"methods: unknown method {m!r}; valid: {_choices(sorted(methods))}")
     chosen_tasks = _string_list("tasks", grid["tasks"])
     for t in chosen_tasks:
-        if t not in tasks:
+        if tasks is not None and t not in tasks:
             raise SweepError(f"tasks: unknown target task {t!r}; valid: {_choices(tasks)}")
     seeds = _seeds("seeds", grid["seeds"])
     variants = _variants("axes", data.get("axes"))
@@ -279,7 +282,7 @@ def load_sweep(path: str | Path, args: Sequence[str] = (), *, methods: Sequence[
                 raise SweepError(f"variants: unknown variant {v!r}; valid: {_choices(list(variants))}")
         variants = {v: variants[v] for v in wanted}
     scale = defaults.get("scale", "paper")
-    if scale not in scales:
+    if scales is not None and scale not in scales:
         raise SweepError(f"scale: unknown scale {scale!r}; valid: {_choices(scales)}")
     launcher = defaults.get("launcher", "local")
     if launcher not in LAUNCHERS:
