@@ -8,30 +8,13 @@ from __future__ import annotations
 
 import argparse
 import time
-from collections.abc import Callable
-from typing import Any
 
 import numpy as np
 
 from slidebench.config import positive_int
-from slidebench.envs.oracle import oracle
+from slidebench.envs.oracle import episode_return, oracle, uniform_policy
 from slidebench.envs.registry import make_env
 from slidebench.envs.spec import targets
-
-
-def episode_return(env: Any, policy: Callable[[Any], np.ndarray]) -> float:
-    """Undiscounted return of one episode of `policy` (timestep -> action)."""
-    timestep = env.reset()
-    total = 0.0
-    while not timestep.last():
-        timestep = env.step(policy(timestep))
-        total += float(timestep.reward)
-    return total
-
-
-def uniform_policy(spec: Any, rng: np.random.Generator) -> Callable[[Any], np.ndarray]:
-    """Uniform-random actions within an action spec: the floor every learner must beat."""
-    return lambda _timestep: rng.uniform(spec.minimum, spec.maximum)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -18,9 +18,9 @@ import pandas as pd
 import pytest
 
 from slidebench.figures import __main__ as cli
-from slidebench.figures import data, fig6, fig7, plotting, profiles, report, summary, synthetic
+from slidebench.figures import claims, data, fig6, fig7, plotting, profiles, report, summary, synthetic
+from slidebench.figures.claims import Verdict
 from slidebench.figures.data import MissingRunsError
-from slidebench.figures.report import Verdict
 from slidebench.figures.stats import Interval
 from slidebench.results import RESULT_COLUMNS, RUN_KEYS
 from slidebench.sweep import spec
@@ -352,40 +352,40 @@ UP, DOWN, ZERO = Interval(0.5, 0.2, 0.8), Interval(-0.5, -0.8, -0.2), Interval(0
 
 
 def test_claim1_rule() -> None:
-    assert report.verdict_beats_all({("A", "sac"): UP, ("B", "sac"): UP})[0] == Verdict.REPRODUCED
-    v, why = report.verdict_beats_all({("A", "sac"): UP, ("B", "hrl"): DOWN})
+    assert claims.verdict_beats_all({("A", "sac"): UP, ("B", "sac"): UP})[0] == Verdict.REPRODUCED
+    v, why = claims.verdict_beats_all({("A", "sac"): UP, ("B", "hrl"): DOWN})
     assert v == Verdict.NOT_REPRODUCED and "B vs hrl" in why
-    assert report.verdict_beats_all({("A", "sac"): UP, ("B", "hrl"): ZERO})[0] == Verdict.INCONCLUSIVE
-    assert report.verdict_beats_all({})[0] == Verdict.INCONCLUSIVE
+    assert claims.verdict_beats_all({("A", "sac"): UP, ("B", "hrl"): ZERO})[0] == Verdict.INCONCLUSIVE
+    assert claims.verdict_beats_all({})[0] == Verdict.INCONCLUSIVE
 
 
 def test_claim2_rule() -> None:
     near, far, edge = Interval(0.05, 0.0, 0.1), Interval(0.5, 0.4, 0.6), Interval(0.25, 0.1, 0.4)
     single = ("P-B",)
-    assert report.verdict_sac_single_mode({"P-A": far, "P-B": near}, single)[0] == Verdict.REPRODUCED
-    v, why = report.verdict_sac_single_mode({"P-A": near, "P-B": near}, single)
+    assert claims.verdict_sac_single_mode({"P-A": far, "P-B": near}, single)[0] == Verdict.REPRODUCED
+    v, why = claims.verdict_sac_single_mode({"P-A": near, "P-B": near}, single)
     assert v == Verdict.NOT_REPRODUCED and "P-A (competitive)" in why
-    assert report.verdict_sac_single_mode({"P-A": far, "P-B": far}, single)[0] == Verdict.NOT_REPRODUCED
-    assert report.verdict_sac_single_mode({"P-A": edge, "P-B": near}, single)[0] == Verdict.INCONCLUSIVE
-    assert report.verdict_sac_single_mode({"P-B": near}, single)[0] == Verdict.INCONCLUSIVE
+    assert claims.verdict_sac_single_mode({"P-A": far, "P-B": far}, single)[0] == Verdict.NOT_REPRODUCED
+    assert claims.verdict_sac_single_mode({"P-A": edge, "P-B": near}, single)[0] == Verdict.INCONCLUSIVE
+    assert claims.verdict_sac_single_mode({"P-B": near}, single)[0] == Verdict.INCONCLUSIVE
 
 
 def test_claim3_rule() -> None:
     below, above = Interval(-0.1, -0.2, 0.05), Interval(0.3, 0.2, 0.4)
-    assert report.verdict_no_better({"DIAYN": below, "DADS": DOWN})[0] == Verdict.REPRODUCED
-    assert report.verdict_no_better({"DIAYN": below, "DADS": above})[0] == Verdict.NOT_REPRODUCED
-    assert report.verdict_no_better({"DIAYN": below, "DADS": ZERO})[0] == Verdict.INCONCLUSIVE
+    assert claims.verdict_no_better({"DIAYN": below, "DADS": DOWN})[0] == Verdict.REPRODUCED
+    assert claims.verdict_no_better({"DIAYN": below, "DADS": above})[0] == Verdict.NOT_REPRODUCED
+    assert claims.verdict_no_better({"DIAYN": below, "DADS": ZERO})[0] == Verdict.INCONCLUSIVE
 
 
 def test_claim4_rule() -> None:
     costs = {"no_inter": UP, "no_intra": Interval(0.9, 0.7, 1.1), "no_feas": UP}
     excess = {"no_inter": UP, "no_feas": UP}
-    assert report.verdict_terms(costs, excess)[0] == Verdict.REPRODUCED
-    assert report.verdict_terms({**costs, "no_feas": DOWN}, excess)[0] == Verdict.NOT_REPRODUCED
-    v, why = report.verdict_terms(costs, {**excess, "no_inter": DOWN})
+    assert claims.verdict_terms(costs, excess)[0] == Verdict.REPRODUCED
+    assert claims.verdict_terms({**costs, "no_feas": DOWN}, excess)[0] == Verdict.NOT_REPRODUCED
+    v, why = claims.verdict_terms(costs, {**excess, "no_inter": DOWN})
     assert v == Verdict.NOT_REPRODUCED and "no_inter" in why
-    assert report.verdict_terms({**costs, "no_inter": ZERO}, excess)[0] == Verdict.INCONCLUSIVE
-    assert report.verdict_terms(costs, {**excess, "no_feas": ZERO})[0] == Verdict.INCONCLUSIVE
+    assert claims.verdict_terms({**costs, "no_inter": ZERO}, excess)[0] == Verdict.INCONCLUSIVE
+    assert claims.verdict_terms(costs, {**excess, "no_feas": ZERO})[0] == Verdict.INCONCLUSIVE
 
 
 def test_claim5_6_rule() -> None:
@@ -393,27 +393,27 @@ def test_claim5_6_rule() -> None:
     near, edges = ["K16", "K256"], ["K1", "K256"]
     means = dict(zip(grid, [0.1, 0.3, 0.6, 0.8, 0.5], strict=True))
     vs = {"K1": UP, "K4": UP, "K16": ZERO, "K256": UP}
-    assert report.verdict_optimum(means, vs, "K64", near, edges)[0] == Verdict.REPRODUCED
+    assert claims.verdict_optimum(means, vs, "K64", near, edges)[0] == Verdict.REPRODUCED
     # a best neighbour is fine as long as both ends lose to the paper's value
-    assert report.verdict_optimum({**means, "K16": 0.85}, vs, "K64", near, edges)[0] == Verdict.REPRODUCED
-    v, why = report.verdict_optimum({**means, "K4": 0.9}, {**vs, "K4": DOWN}, "K64", near, edges)
+    assert claims.verdict_optimum({**means, "K16": 0.85}, vs, "K64", near, edges)[0] == Verdict.REPRODUCED
+    v, why = claims.verdict_optimum({**means, "K4": 0.9}, {**vs, "K4": DOWN}, "K64", near, edges)
     assert v == Verdict.NOT_REPRODUCED and "K4" in why
-    assert report.verdict_optimum(means, {**vs, "K256": ZERO}, "K64", near, edges)[0] == Verdict.INCONCLUSIVE
-    assert report.verdict_optimum({"K64": 0.5}, {}, "K64", near, edges)[0] == Verdict.INCONCLUSIVE
+    assert claims.verdict_optimum(means, {**vs, "K256": ZERO}, "K64", near, edges)[0] == Verdict.INCONCLUSIVE
+    assert claims.verdict_optimum({"K64": 0.5}, {}, "K64", near, edges)[0] == Verdict.INCONCLUSIVE
     # all variants level (e.g. every run at the floor): the tie is named, no single "best"
     flat = dict.fromkeys(means, 0.0)
-    v, why = report.verdict_optimum(flat, dict.fromkeys(vs, ZERO), "K64", near, edges)
+    v, why = claims.verdict_optimum(flat, dict.fromkeys(vs, ZERO), "K64", near, edges)
     assert v == Verdict.INCONCLUSIVE and "tied" in why and all(k in why for k in flat)
 
 
 def test_a_difference_must_be_significant_and_large_enough() -> None:
     tiny = Interval(2e-17, 1e-17, 3e-17)         # float residue: its CI excludes 0
-    assert report.better(UP) and report.worse(DOWN)
-    assert not report.better(tiny) and not report.worse(Interval(-2e-17, -3e-17, -1e-17))
-    assert not report.better(Interval(0.04, 0.01, 0.07))      # significant, below MIN_EFFECT
-    v, why = report.verdict_beats_all({("A", "sac"): tiny, ("B", "sac"): UP})
+    assert claims.better(UP) and claims.worse(DOWN)
+    assert not claims.better(tiny) and not claims.worse(Interval(-2e-17, -3e-17, -1e-17))
+    assert not claims.better(Interval(0.04, 0.01, 0.07))      # significant, below MIN_EFFECT
+    v, why = claims.verdict_beats_all({("A", "sac"): tiny, ("B", "sac"): UP})
     assert v == Verdict.INCONCLUSIVE and "A vs sac" in why
-    assert report.verdict_terms({"no_inter": tiny}, {})[0] == Verdict.INCONCLUSIVE
+    assert claims.verdict_terms({"no_inter": tiny}, {})[0] == Verdict.INCONCLUSIVE
 
 
 # --------------------------------------------------------------------------------------------
@@ -423,7 +423,7 @@ def test_a_difference_must_be_significant_and_large_enough() -> None:
 def _verdicts(frame: pd.DataFrame, oracle: pd.DataFrame, tmp_path: Path) -> dict[int, Verdict]:
     final, _ = summary.final_scores(frame, oracle, pd.concat(
         [data.expected_grid(s, None) for s in data.SWEEPS], ignore_index=True), allow_missing=True)
-    return {c.number: c.verdict for c in report.assess(final, **REPS)}
+    return {c.number: c.verdict for c in claims.assess(final, **REPS)}
 
 
 def test_paper_like_results_reproduce_every_claim(tmp_path: Path, frame: pd.DataFrame,
@@ -460,9 +460,9 @@ def test_results_where_nothing_learned_make_every_claim_inconclusive(tmp_path: P
                                      variant_levels=dict.fromkeys(synthetic.PAPER_LIKE_VARIANTS, 0.0))
     final, _ = summary.final_scores(zero, oracle, pd.concat(
         [data.expected_grid(s, None) for s in data.SWEEPS], ignore_index=True))
-    claims = report.assess(final, **REPS)
-    assert {c.verdict for c in claims} == {Verdict.INCONCLUSIVE}
-    by_number = {c.number: c.why for c in claims}
+    found = claims.assess(final, **REPS)
+    assert {c.verdict for c in found} == {Verdict.INCONCLUSIVE}
+    by_number = {c.number: c.why for c in found}
     assert "nothing has learned (the rule alone would say reproduced" in by_number[3]
     assert "the rule alone would say not reproduced" in by_number[2]
 
@@ -516,6 +516,7 @@ def test_report_text_has_every_section(tmp_path: Path, frame: pd.DataFrame, orac
     for word in ("PyBullet", "MuJoCo", "primitive geoms", "pretrain_iters=500,000", "ablation_terms"):
         assert word in text
     assert text == report.build(frame, oracle, root, sweeps_dir=None, **REPS)     # reproducible
+    assert claims.RULES in text                               # the rules, verbatim
     assert np.isfinite(float(text.split("Total: ")[1].split(" ")[0]))
 
 

@@ -12,7 +12,7 @@ matches, and `--if-stale` recomputes only then.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -32,24 +32,11 @@ ORACLE_COLUMNS = ("task", "episodes", "seed", "oracle_return", "oracle_std", "ra
                   "fingerprint")
 
 
-def episode_return(env: object, policy: Callable[[object], np.ndarray]) -> float:
-    """Undiscounted return of one episode of `policy` (timestep -> action) in a dm_env env."""
-    timestep = env.reset()  # type: ignore[attr-defined]
-    total = 0.0
-    while not timestep.last():
-        timestep = env.step(policy(timestep))  # type: ignore[attr-defined]
-        total += float(timestep.reward)
-    return total
-
-
-def _uniform_policy(spec: object, rng: np.random.Generator) -> Callable[[object], np.ndarray]:
-    low, high = spec.minimum, spec.maximum  # type: ignore[attr-defined]
-    return lambda _timestep: rng.uniform(low, high)
-
-
 def rollout(tasks: Sequence[str] = TARGETS, episodes: int = EPISODES, seed: int = 0) -> pd.DataFrame:
     """Oracle and random-policy mean/std returns over `episodes` episodes per target."""
-    from slidebench import make_env, oracle  # the envs (MuJoCo) only when this command runs
+    # the envs (MuJoCo) only when this command runs
+    from slidebench.envs.oracle import episode_return, oracle, uniform_policy
+    from slidebench.envs.registry import make_env
 
     rows = []
     fingerprint = env_fingerprint()
@@ -58,7 +45,7 @@ def rollout(tasks: Sequence[str] = TARGETS, episodes: int = EPISODES, seed: int 
         policy = oracle(env)
         ours = [episode_return(env, policy) for _ in range(episodes)]
         rand_env = make_env(task, seed=seed)
-        uniform = _uniform_policy(rand_env.action_spec(), np.random.default_rng(seed))
+        uniform = uniform_policy(rand_env.action_spec(), np.random.default_rng(seed))
         rand = [episode_return(rand_env, uniform) for _ in range(episodes)]
         rows.append({"task": task, "episodes": episodes, "seed": seed,
                      "oracle_return": float(np.mean(ours)), "oracle_std": float(np.std(ours)),

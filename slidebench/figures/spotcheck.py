@@ -19,7 +19,7 @@ import yaml
 
 from slidebench import results
 from slidebench.figures import pretraining, stats
-from slidebench.figures.report import COMPETITIVE_GAP  # claim 2's rule, with one seed
+from slidebench.figures.claims import COMPETITIVE_GAP  # claim 2's rule, with one seed
 
 FOLDER = Path("results/paper/spotcheck")
 MULTI_MODE, SINGLE_MODE = "PushEnv-A", "PushEnv-B"
