@@ -256,9 +256,10 @@ class RunLogger(LoopLogger):
     as pre-training left them to skills.pt (a run that loaded `pretrained` skills has none of its
     own: later ones are finetuned on the target); the progress bar follows."""
 
-    def __init__(self, rundir: RunDir, bar: tqdm, own_skills: bool, evaluations: bool,
-                 code: list[str]) -> None:
-        self.rundir, self.bar = rundir, bar
+    def __init__(self, rundir: RunDir, own_skills: bool, evaluations: bool, code: list[str]
+                 ) -> None:
+        self.rundir = rundir
+        self.bar: tqdm | None = None   # the run's progress bar, once there is one
         self.own_skills, self.evaluations = own_skills, evaluations
         self.code = code   # every code version that worked on this run, oldest first
         self.last_eval: float | None = None
@@ -266,7 +267,8 @@ class RunLogger(LoopLogger):
     def evaluated(self, iteration: int, returns: list[float]) -> None:
         if self.evaluations:
             self.last_eval = self.rundir.add_eval(iteration, returns)
-            self.bar.set_postfix(eval_return=f"{self.last_eval:.2f}")
+            if self.bar is not None:
+                self.bar.set_postfix(eval_return=f"{self.last_eval:.2f}")
 
     def trained(self, phase: Phase, iteration: int, metrics: dict[str, float]) -> None:
         self.rundir.add_metrics(phase, iteration, metrics)
@@ -344,12 +346,13 @@ def _run(cfg: Mapping[str, Any], budget: Budget, rundir: RunDir, recorder: Recor
     # a method without pre-training never runs that stage: its bar covers the target stage only
     pretrains = bool(getattr(methods.get(cfg["method"]["name"]), "pretrains", False))
     pretrain_steps = budget.pretrain_iters if pretrains else 0
-    bar = tqdm(total=budget.target_iters + pretrain_steps, disable=not cfg["progress"],
-               desc=f"{cfg['method']['name']} {cfg['task']} seed{cfg['seed']}", unit="it")
-    logger = RunLogger(rundir, bar, own_skills=cfg["pretrained"] is None,
+    logger = RunLogger(rundir, own_skills=cfg["pretrained"] is None,
                        evaluations=not pretrain_only, code=[code])
     loop = Loop(method_factory(cfg), cfg["task"], cfg["seed"], budget, logger,
                 observers=[recorder] if recorder is not None else [])
+    # only once the method is built: an error it raises is one line, not one after a bar
+    bar = logger.bar = tqdm(total=budget.target_iters + pretrain_steps, disable=not cfg["progress"],
+                            desc=f"{cfg['method']['name']} {cfg['task']} seed{cfg['seed']}", unit="it")
     # written once the method has been built from it: a config it rejects is not stored
     rundir.write_config(cfg)
     checkpoint = rundir.resume()

@@ -1,6 +1,6 @@
 """Figures, missing-run reporting, the command dispatcher and the report's verdict rules.
 
-Every figure is built from a small synthetic results fixture (slidebench.figures.synthetic), in the
+Every figure is built from a small synthetic results fixture (tests/synthetic_results.py), in the
 shape `slidebench.results.load` returns, and through a results tree read by that loader.
 """
 
@@ -16,9 +16,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import synthetic_results as synthetic
 
 from slidebench.figures import __main__ as cli
-from slidebench.figures import claims, data, fig6, fig7, plotting, profiles, report, summary, synthetic
+from slidebench.figures import claims, data, fig6, fig7, plotting, profiles, report, summary
 from slidebench.figures.claims import Verdict
 from slidebench.figures.data import MissingRunsError
 from slidebench.figures.stats import Interval

@@ -58,14 +58,14 @@ def test_same_seed_same_curve_and_resume_matches(tmp_path: Path, run_config,
 
     def crashing(self: Loop, progress=None) -> None:
         taken = []
-        checkpoint = self._on_checkpoint
+        checkpoint = self.logger.checkpoint
 
-        def on_checkpoint() -> None:
-            checkpoint()
-            taken.append(self.state.phase)
+        def on_checkpoint(loop: Loop) -> None:
+            checkpoint(loop)
+            taken.append(loop.state.phase)
             if len(taken) == 5:
                 raise _Crash
-        self._on_checkpoint = on_checkpoint
+        self.logger.checkpoint = on_checkpoint  # type: ignore[method-assign]
         plain_run(self, progress)
 
     monkeypatch.setattr(Loop, "run", crashing)

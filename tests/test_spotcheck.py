@@ -5,8 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import pandas as pd
+import synthetic_results as synthetic
 
-from slidebench.figures import data, spotcheck, synthetic
+from slidebench.figures import data, spotcheck
 
 ORACLE = {"PushEnv-A": 2.0, "PushEnv-B": 1.0}
 

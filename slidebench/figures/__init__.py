@@ -11,7 +11,8 @@ each one's options). Modules:
                their shared pieces; summary.py the `stats` tables
 - pretraining.py  what a SLIDE pre-training run learned: generator, discriminator, skills' alpha
                over iterations, and the final generator's per-skill distributions (+ JSON)
-- report.py    paper/REPORT.md with a verdict per claim from explicit, tested rules
+- claims.py    the paper's claims as rules: thresholds and pure verdict functions over the data
+- report.py    paper/REPORT.md: each claim's verdict (claims.py) with its evidence, rendered
 - oracle.py    results/oracle.csv: the scripted oracle's return per target (a rollout)
 
 Import direction: nothing here imports slidebench.methods.

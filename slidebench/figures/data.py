@@ -38,7 +38,7 @@ from slidebench.sweep import spec
 RUN_KEYS = results.RUN_KEYS
 COLUMNS = tuple(c for c in results.RESULT_COLUMNS if c != "episodes")
 """The columns of the results contract (`results.RESULT_COLUMNS`) that the figures read: all but
-`episodes`, which no figure uses (so frames built for the figures, slidebench.figures.synthetic,
+`episodes`, which no figure uses (so frames built for the figures, tests/synthetic_results.py,
 may leave it out). `check_columns` asks for these."""
 
 METHOD_LABELS = {"slide": "SLIDE (ours)", "sac": "SAC", "hrl": "HRL", "diayn": "DIAYN", "dads": "DADS",

@@ -44,8 +44,8 @@ from typing import Any
 
 import numpy as np
 
-from slidebench.methods import register
 from slidebench.core import EnvInfo, Episode, ParamsChoice, Phase, Transition
+from slidebench.methods import register
 from slidebench.methods.schema import Contract, MethodConfig, configure
 
 

@@ -32,9 +32,11 @@ class SkillHierarchy:
         self.return_bound = info.return_bound
         self.high = DQNLearner(info.layout, n_skills, dqn, seed, stage_steps=info.target_iters)
         self.rng = np.random.default_rng(np.random.SeedSequence(seed).generate_state(1)[0])
-        high_replay = ReplayBuffer(stage.replay_capacity, info.layout.flat_dim, 1)   # action = z
+        obs_dim = info.layout.flat_dim
+        high_replay = ReplayBuffer(stage.replay_capacity, obs_dim, 1)   # action = z
+        skill_replay = ReplayBuffer(stage.replay_capacity, obs_dim, info.act_dim, {"skill": 1})
         self.high_trainer = OffPolicyTrainer(self.high, high_replay, stage, self.rng, "dqn/")
-        self.skill_trainer = OffPolicyTrainer.for_sac(skills, stage, self.rng, "skill/")
+        self.skill_trainer = OffPolicyTrainer(skills, skill_replay, stage, self.rng, "skill/")
         self.choice = 0
 
     def act(self, obs: np.ndarray, explore: bool) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Synthetic results in the contract's shape, for tests and for trying the figures without runs.
+"""Synthetic results in the contract's shape: the figures' and the report's test fixture.
 
 `synthetic_frame` builds the long DataFrame `slidebench.results.load` returns, with learning
 curves whose final levels follow the paper's claims (so the report's verdicts come out
