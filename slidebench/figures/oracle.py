@@ -20,7 +20,6 @@ import pandas as pd
 
 from slidebench.figures import PROG
 from slidebench.figures.data import (
-    DEFAULT_RESULTS,
     ORACLE_FILE,
     TARGETS,
     env_fingerprint,
@@ -69,7 +68,8 @@ def main(argv: list[str] | None = None) -> int:
     import argparse
 
     p = argparse.ArgumentParser(prog=f"{PROG} oracle", description=__doc__.splitlines()[0])
-    p.add_argument("--results", type=Path, default=DEFAULT_RESULTS,
+    # results/, not the figures' results/mini: every scale's figures find it there (data.oracle_path)
+    p.add_argument("--results", type=Path, default=Path("results"),
                    help="results root that gets oracle.csv (default: results/)")
     p.add_argument("--episodes", type=int, default=EPISODES,
                    help="episodes per target and policy (default: %(default)s)")
