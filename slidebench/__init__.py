@@ -17,7 +17,7 @@ from slidebench.envs.gym_adapter import register_all  # noqa: E402
 
 register_all()
 
-_API = {"env_names": "slidebench.envs.registry", "make_env": "slidebench.envs.registry",
+_API = {"env_names": "slidebench.envs.spec", "make_env": "slidebench.envs.registry",
         "oracle": "slidebench.envs.oracle", "targets": "slidebench.envs.spec",
         "task_space": "slidebench.envs.spec"}
 __all__ = sorted(_API)

@@ -18,6 +18,7 @@ from slidebench.envs.spec import Params, TaskSpace
 if TYPE_CHECKING:
     import torch
 
+
 @dataclass(frozen=True)
 class ObsLayout:
     """Shapes of one observation: gripper features, object slots x features, presence mask."""

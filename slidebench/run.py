@@ -45,8 +45,8 @@ import slidebench.conf  # noqa: F401  (registers the learner config nodes)
 from slidebench import methods, results
 from slidebench.config import FOLDER_NAME, build
 from slidebench.core import EnvInfo, Phase
-from slidebench.envs.registry import env_names, family_of
-from slidebench.envs.spec import targets
+from slidebench.envs.registry import family_of
+from slidebench.envs.spec import env_names, targets
 from slidebench.envs.tabletop import EPISODE_STEPS
 from slidebench.learners.flat import compile_fallbacks
 from slidebench.loop import Budget, Loop, LoopLogger
@@ -216,8 +216,7 @@ class RunDir:
     def save_checkpoint(self, loop: Loop, code: list[str]) -> None:
         ck = Checkpoint(loop.state_dict(), torch.get_rng_state(), code,
                         {"eval": self._rows(self.eval_csv), "metrics": self._rows(self.metrics)})
-        state = {"loop": ck.loop, "torch_rng": ck.torch_rng, "code": ck.code, "rows": ck.rows}
-        atomic_write(self.checkpoint, lambda f: torch.save(state, f))
+        atomic_write(self.checkpoint, lambda f: torch.save(vars(ck), f))
 
     def resume(self) -> Checkpoint | None:
         """The checkpoint, if any, with eval.csv and metrics.jsonl cut back to the rows written
@@ -343,14 +342,13 @@ def _run(cfg: Mapping[str, Any], budget: Budget, rundir: RunDir, recorder: Recor
     if pretrain_only:   # the loop ends right after the stage boundary (one eval, dropped)
         budget = dataclasses.replace(budget, target_iters=0)
     code = code_version()
-    # a method without pre-training never runs that stage: its bar covers the target stage only
-    pretrains = bool(getattr(methods.get(cfg["method"]["name"]), "pretrains", False))
-    pretrain_steps = budget.pretrain_iters if pretrains else 0
     logger = RunLogger(rundir, own_skills=cfg["pretrained"] is None,
                        evaluations=not pretrain_only, code=[code])
     loop = Loop(method_factory(cfg), cfg["task"], cfg["seed"], budget, logger,
                 observers=[recorder] if recorder is not None else [])
-    # only once the method is built: an error it raises is one line, not one after a bar
+    # only once the method is built: an error it raises is one line, not one after a bar; a
+    # method without pre-training never runs that stage, so its bar covers the target stage only
+    pretrain_steps = budget.pretrain_iters if loop.method.pretrains else 0
     bar = logger.bar = tqdm(total=budget.target_iters + pretrain_steps, disable=not cfg["progress"],
                             desc=f"{cfg['method']['name']} {cfg['task']} seed{cfg['seed']}", unit="it")
     # written once the method has been built from it: a config it rejects is not stored

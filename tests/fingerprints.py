@@ -12,7 +12,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import sys
 import tempfile
 from pathlib import Path
 
@@ -70,5 +69,5 @@ def record() -> dict[str, dict[str, dict[str, str]]]:
 
 
 if __name__ == "__main__":
-    sys.exit(print(f"recorded {len(METHODS)} methods x {len(TASKS)} tasks for {platform()} "
-                   f"in {record() and RECORD}"))
+    record()
+    print(f"recorded {len(METHODS)} methods x {len(TASKS)} tasks for {platform()} in {RECORD}")

@@ -11,7 +11,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from slidebench.envs.spec import families, targets
+from slidebench.envs.spec import env_names
 
 
 def _box(spec: Any) -> spaces.Box:
@@ -71,7 +71,7 @@ class GymEnv(gymnasium.Env):
 
 def register_all() -> None:
     """Register every family and target with Gymnasium (idempotent)."""
-    for name in [*families(), *targets()]:   # registry.env_names, without loading MuJoCo
+    for name in env_names():
         env_id = f"slidebench/{name}-v0"
         if env_id not in gymnasium.registry:
             gymnasium.register(id=env_id, entry_point="slidebench.envs.gym_adapter:GymEnv",

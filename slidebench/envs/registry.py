@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from slidebench.envs.push import PushTask
-from slidebench.envs.spec import families, targets, task_space
+from slidebench.envs.spec import env_names, targets, task_space
 from slidebench.envs.tabletop import (
     ParamsSource,
     TabletopEnvironment,
@@ -13,11 +13,6 @@ from slidebench.envs.tabletop import (
 from slidebench.envs.tidy import TidyTask
 
 TASKS: dict[str, type[TabletopTask]] = {"PushEnv": PushTask, "TidyEnv": TidyTask}
-
-
-def env_names() -> list[str]:
-    """Every valid `make_env` name: the families, then the targets."""
-    return [*families(), *targets()]
 
 
 def family_of(name: str) -> str:

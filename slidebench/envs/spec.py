@@ -187,6 +187,11 @@ def families() -> tuple[str, ...]:
     return tuple(_SPEC_FILES)
 
 
+def env_names() -> list[str]:
+    """Every valid `make_env` name: the families, then the targets."""
+    return [*families(), *targets()]
+
+
 def task_space(family: str) -> TaskSpace:
     """The parameter space of a family ("PushEnv" or "TidyEnv")."""
     if family not in _SPEC_FILES:

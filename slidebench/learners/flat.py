@@ -32,7 +32,6 @@ _INDUCTOR_CACHE = Path(__file__).resolve().parents[2] / ".cache" / "inductor"
 _CACHE_VARIABLE = "TORCHINDUCTOR_CACHE_DIR"
 
 
-
 @dataclass(frozen=True)
 class FlatSpec:
     """Names, shapes and offsets of a module's parameters inside one flat float32 vector."""

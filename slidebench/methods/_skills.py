@@ -1,15 +1,12 @@
-"""Pieces shared by the method adapters: config sections, the SAC update schedule, skill methods.
+"""Pieces shared by the method adapters: config sections, intrinsic rewards, skill methods.
 
-Every method is composed from the same learners (slidebench/learners/sac.py, dqn.py, hierarchy.py); what
+Every method is composed from the same learners (slidebench/learners/), the one update schedule
+(methods/offpolicy.py) and, for skill methods, the target stage (methods/hierarchy.py); what
 differs is which reward the skills learn from before the target stage. This module holds the parts
 that would otherwise be retyped in every adapter:
 
 - `HierarchyConfig`: the learner sections of every method whose target stage is the shared
   hierarchy (the skills' SAC, pi_h's DQN), which each such method's config extends.
-- `OffPolicyTrainer`: one learner fed from its own replay on the stage's schedule (add every
-  step; after `warmup` steps, `updates_per_step` updates on fresh uniform batches), with an
-  optional `IntrinsicReward` that relabels each batch's rewards (DIAYN, DADS). Every pre-training,
-  the flat SAC baseline and both learners of the target stage's hierarchy run through it.
 - `NetworkReward`: the body of an `IntrinsicReward` with one seeded network and its Adam optimiser,
   checkpointed with them (DIAYN's q(z|s), DADS's q(s'|s,z)).
 - `SkillMethod`: the skeleton of methods whose target stage is the shared hierarchy (DQN over K

@@ -50,5 +50,6 @@ def __getattr__(name: str) -> Any:
         return getattr(importlib.import_module(f"slidebench.sweep.{_RUNNER[name]}"), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
+
 __all__ = ["PlannedRun", "RunJob", "Sweep", "SweepError", "TrackedRun", "build_plan", "execute",
            "load_sweep", "plan_table"]
