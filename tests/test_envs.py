@@ -34,7 +34,9 @@ import slidebench
 from slidebench.envs import contacts
 from slidebench.envs import objects as objs
 from slidebench.envs.spec import families, targets, task_space
-from slidebench.envs.tabletop import EPISODE_STEPS, N_SLOTS, TABLE_CONTACT_Z
+from slidebench.envs.push import PushTask
+from slidebench.envs.tabletop import EPISODE_STEPS, N_SLOTS, TABLE_CONTACT_Z, Workspace
+from slidebench.envs.tidy import TidyTask
 
 NAMES = slidebench.env_names()
 FAMILIES = list(families())
@@ -125,6 +127,15 @@ def descend_at_free_spot(env: Any) -> list[dm_env.TimeStep]:
     return timesteps
 
 
+@pytest.fixture
+def table_in_reach(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Workspaces whose z range reaches 1 cm below the table top (the floor before issue 15), so
+    that an action can drive the fingertip into the table and the collision path runs."""
+    for task in (PushTask, TidyTask):
+        low, high = task.workspace.low, task.workspace.high
+        monkeypatch.setattr(task, "workspace", Workspace(low=(low[0], low[1], -0.01), high=high))
+
+
 # ----- episodes, specs, termination --------------------------------------------------------------
 @pytest.mark.parametrize("name", NAMES)
 def test_episodes_follow_the_specs_and_last_exactly_20_steps(name: str) -> None:
@@ -159,6 +170,7 @@ def test_finger_closure_stays_in_its_range_under_random_actions(name: str) -> No
 
 
 @pytest.mark.parametrize("name", NAMES)
+@pytest.mark.usefixtures("table_in_reach")
 def test_table_collision_terminates_with_discount_zero(name: str) -> None:
     env = slidebench.make_env(name, seed=1)
     for _ in range(2):
@@ -170,6 +182,31 @@ def test_table_collision_terminates_with_discount_zero(name: str) -> None:
         assert last.observation["gripper"][2] < TABLE_CONTACT_Z + 0.01
         # The step after LAST starts a new episode.
         assert env.step(np.zeros(env.action_spec().shape)).first()
+
+
+@pytest.mark.parametrize("family", FAMILIES)
+def test_the_workspace_floor_keeps_full_downward_actions_off_the_table(family: str) -> None:
+    # Issue 15: with the floor 1 cm below the table, z = -1 ended an episode at no cost and SLIDE's
+    # skills learned to do it. Now the lowest target is above the table and the lead-bounded hand
+    # does not overshoot into it, even when every action drives down at full stroke.
+    env = slidebench.make_env(family, seed=0)
+    rng = np.random.default_rng(0)
+
+    def press(_ts: dm_env.TimeStep) -> np.ndarray:
+        action = random_action(env, rng, safe=False)
+        action[2] = -1.0
+        return action
+
+    tip = env.task._ids["tip"]
+    for _ in range(6):
+        lowest = np.inf
+        timesteps = [env.reset()]
+        while not timesteps[-1].last():
+            timesteps.append(env.step(press(timesteps[-1])))
+            lowest = min(lowest, float(env.physics.data.site_xpos[tip, 2]))
+        assert len(timesteps) - 1 == EPISODE_STEPS
+        assert all(ts.discount == 1.0 for ts in timesteps[1:])
+        assert lowest > TABLE_CONTACT_Z
 
 
 # ----- Gymnasium ---------------------------------------------------------------------------------
@@ -186,6 +223,7 @@ def test_gymnasium_check_env_passes(name: str) -> None:
 
 
 @pytest.mark.parametrize("family", FAMILIES)
+@pytest.mark.usefixtures("table_in_reach")
 def test_gymnasium_terminated_and_truncated(family: str) -> None:
     env = gymnasium.make(f"slidebench/{family}-v0")
     obs, info = env.reset(seed=3)

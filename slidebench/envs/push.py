@@ -19,6 +19,7 @@ from slidebench.envs.tabletop import (
     DEFAULT_MOTION,
     HIDDEN,
     N_SLOTS,
+    WORKSPACE_FLOOR_Z,
     Motion,
     ParamsSource,
     TabletopTask,
@@ -52,7 +53,7 @@ class PushTask(TabletopTask):
 
     family = "PushEnv"
     actuated_fingers = False
-    workspace = Workspace(low=(-0.3, -0.3, -0.01), high=(0.3, 0.3, 0.25))
+    workspace = Workspace(low=(-0.3, -0.3, WORKSPACE_FLOOR_Z), high=(0.3, 0.3, 0.25))
     fingertip_solref = contacts.FINGERTIP_SOLREF      # compliant pushing fingertips (issue 14)
     fingertip_friction_solref = contacts.FINGERTIP_FRICTION_SOLREF
 

@@ -33,6 +33,14 @@ EPISODE_STEPS = 20               # paper: "Each episode terminates after 20 step
 TABLE_HALF = (0.45, 0.5, 0.02)   # table top half-extents; the top surface is z = 0
 ROBOT_BASE = (-0.75, 0.0, 0.0)   # Sawyer base behind the table edge, at table height
 TABLE_CONTACT_Z = 0.001          # fingertips below this height touch the table
+# Lowest fingertip target of either family's workspace (paper: the end-effector moves "in the
+# constrained 3D space above the table"). Our choice, 5 mm: above the contact height, below every
+# useful pushing or grasping height (the oracles use 10-12 mm). A floor 1 cm below the table top
+# (before issue 15) made a saturated z action end the episode at no cost, and SLIDE's skills
+# learned to do that from ~200k iterations; with the floor, the lead-bounded hand never reaches the
+# table (0 of 60 saturated downward episodes per family), so the paper's collision termination is
+# kept but does not fire in practice.
+WORKSPACE_FLOOR_Z = 0.005
 PLACE_TRIES = 200                # draws per object before a placement restarts (our choice)
 PLACE_RESTARTS = 50              # whole-placement restarts before an error (our choice)
 PLACE_CLEARANCE = 0.01           # gap between two objects' footprint circles at reset, m

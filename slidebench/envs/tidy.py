@@ -19,6 +19,7 @@ from slidebench.envs.tabletop import (
     DEFAULT_MOTION,
     HIDDEN,
     N_SLOTS,
+    WORKSPACE_FLOOR_Z,
     Motion,
     ParamsSource,
     TableArena,
@@ -38,7 +39,7 @@ class TidyTask(TabletopTask):
 
     family = "TidyEnv"
     actuated_fingers = True
-    workspace = Workspace(low=(-0.3, -0.36, -0.01), high=(0.3, 0.36, 0.35))
+    workspace = Workspace(low=(-0.3, -0.36, WORKSPACE_FLOOR_Z), high=(0.3, 0.36, 0.35))
     spawn_low = (-0.2, -0.12)
     spawn_high = (0.2, 0.12)
 
