@@ -24,3 +24,16 @@ def run_config():
         return OmegaConf.to_container(cfg, resolve=True)
 
     return make
+
+
+@pytest.fixture
+def table_in_reach(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Workspaces whose z range reaches 1 cm below the table top (the floor before issue 15), so
+    that an action can drive the fingertip into the table and the collision path runs."""
+    from slidebench.envs.push import PushTask
+    from slidebench.envs.tabletop import Workspace
+    from slidebench.envs.tidy import TidyTask
+
+    for task in (PushTask, TidyTask):
+        low, high = task.workspace.low, task.workspace.high
+        monkeypatch.setattr(task, "workspace", Workspace(low=(low[0], low[1], -0.01), high=high))

@@ -34,9 +34,7 @@ import slidebench
 from slidebench.envs import contacts
 from slidebench.envs import objects as objs
 from slidebench.envs.spec import families, targets, task_space
-from slidebench.envs.push import PushTask
-from slidebench.envs.tabletop import EPISODE_STEPS, N_SLOTS, TABLE_CONTACT_Z, Workspace
-from slidebench.envs.tidy import TidyTask
+from slidebench.envs.tabletop import EPISODE_STEPS, N_SLOTS, TABLE_CONTACT_Z
 
 NAMES = slidebench.env_names()
 FAMILIES = list(families())
@@ -125,15 +123,6 @@ def descend_at_free_spot(env: Any) -> list[dm_env.TimeStep]:
         if timesteps[-1].last():
             break
     return timesteps
-
-
-@pytest.fixture
-def table_in_reach(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Workspaces whose z range reaches 1 cm below the table top (the floor before issue 15), so
-    that an action can drive the fingertip into the table and the collision path runs."""
-    for task in (PushTask, TidyTask):
-        low, high = task.workspace.low, task.workspace.high
-        monkeypatch.setattr(task, "workspace", Workspace(low=(low[0], low[1], -0.01), high=high))
 
 
 # ----- episodes, specs, termination --------------------------------------------------------------

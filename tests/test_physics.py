@@ -14,6 +14,7 @@ import slidebench
 from slidebench.envs.tabletop import N_SLOTS, TABLE_CONTACT_Z
 
 
+@pytest.mark.usefixtures("table_in_reach")
 @pytest.mark.parametrize("name", ["PushEnv", "TidyEnv"])
 def test_a_step_that_ends_on_the_table_terminates_there(name: str) -> None:
     # Regression: the check read the fingertip before the last substep's kinematics, so a

@@ -36,6 +36,7 @@ CLOSE = 0.015        # oracle: a waypoint counts as reached within this distance
 PUSH_Z = 0.012       # oracle: fingertip height while pushing
 STANDOFF = 0.02     # oracle: fingertip centre behind the object's footprint circle when lining up
 PUSH_STEP = 0.08     # oracle: travel per pushing step (our choice: 0.15 m steps knocked boxes over)
+HAND_CLEARANCE = 0.025  # oracle: the line-up point keeps this far outside other objects' footprints
 
 
 def push_height(category: str, size: float) -> float:
@@ -141,24 +142,45 @@ class PushOracle:
                 out.append(i)
         return out
 
+    def _line_up(self, obs: dict, i: int) -> tuple[np.ndarray, float, np.ndarray]:
+        """Direction to object i's goal, the push's standoff and the point to line up at."""
+        category, size, pos = object_state(self.task, obs, i)
+        to_goal = self.task.goals()[category][0] - pos[:2]
+        u = to_goal / max(np.linalg.norm(to_goal), 1e-6)
+        reach = objs.CATEGORY_SPECS[category].footprint_radius(size) + STANDOFF
+        return u, reach, pos[:2] - u * reach
+
+    def _line_up_is_clear(self, obs: dict, i: int) -> bool:
+        """Whether the hand can come down at object i's line-up point without landing on another
+        object (a hand lowered onto a dish's rim flips it at over 1 m/s)."""
+        behind = self._line_up(obs, i)[2]
+        for j in range(N_SLOTS):
+            category, size, pos = object_state(self.task, obs, j)
+            if j == i or category == "none":
+                continue
+            radius = objs.CATEGORY_SPECS[category].footprint_radius(size)
+            if np.linalg.norm(pos[:2] - behind) < radius + HAND_CLEARANCE:
+                return False
+        return True
+
     def __call__(self, timestep: dm_env.TimeStep) -> np.ndarray:
         if timestep.first():
             self._active, self._phase = None, "travel"
         obs = timestep.observation
         tip = np.asarray(obs["gripper"][:3])
         pending = self._pending(obs)
-        if self._active not in pending:
-            self._active = min(pending, key=lambda j: np.linalg.norm(
+        clear = [j for j in pending if self._line_up_is_clear(obs, j)]
+        if self._active not in pending or (self._phase == "travel" and self._active not in clear
+                                           and clear):
+            self._active = min(clear or pending, key=lambda j: np.linalg.norm(
                 obs["objects"][j, :2] - tip[:2])) if pending else None
             self._phase = "travel"
         if self._active is None:
             return self.task.workspace.to_action(np.array([tip[0], tip[1], TRAVEL_Z]))
         category, size, pos = object_state(self.task, obs, self._active)
+        u, reach, behind = self._line_up(obs, self._active)
         centre, _ = self.task.goals()[category]
         to_goal = centre - pos[:2]
-        u = to_goal / max(np.linalg.norm(to_goal), 1e-6)
-        reach = objs.CATEGORY_SPECS[category].footprint_radius(size) + STANDOFF
-        behind = pos[:2] - u * reach
         push_z = push_height(category, size)
         offset = tip[:2] - behind
         lateral = abs(offset[0] * u[1] - offset[1] * u[0])
