@@ -67,6 +67,10 @@ def _check(where: str, value: Any, annotation: Any) -> Any:
         if not isinstance(value, list | tuple) or len(value) != len(args):
             raise ValueError(f"{where}: got {value!r}, expected a list of {len(args)} values")
         return tuple(_check(f"{where}[{i}]", v, a) for i, (v, a) in enumerate(zip(value, args, strict=True)))
+    if origin is dict:
+        if not isinstance(value, Mapping):
+            raise ValueError(f"{where}: expected a mapping, got {value!r}")
+        return value
     if annotation is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ValueError(f"{where}: got {value!r}, expected a number")
@@ -119,10 +123,15 @@ def build(cls: type[T], mapping: Mapping[str, Any] | None, where: str) -> T:
         raise ValueError(f"{where}: got {mapping!r}, expected a mapping with keys "
                          f"{', '.join(fields)}")
     mapping = dict(mapping or {})
+    section = where or "the config"
     unknown = sorted(set(mapping) - set(fields))
     if unknown:
-        raise ValueError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; "
+        raise ValueError(f"{section}: unknown key(s) {', '.join(map(repr, unknown))}; "
                          f"allowed: {', '.join(fields)}")
+    missing = [name for name, f in fields.items() if name not in mapping
+               and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+    if missing:
+        raise ValueError(f"{section}: missing key(s) {', '.join(missing)}")
     hints = typing.get_type_hints(cls)
-    values = {k: _check(f"{where}.{k}", v, hints[k]) for k, v in mapping.items()}
+    values = {k: _check(f"{where}.{k}" if where else k, v, hints[k]) for k, v in mapping.items()}
     return cls(**values)

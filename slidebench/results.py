@@ -40,9 +40,11 @@ class RunKey:
     seed: int
 
 
+EVAL_COLUMNS = ("iteration", "average_return", "std_return", "episodes")
+"""The columns of a run's eval.csv, in order (written by slidebench/run.py)."""
 RUN_KEYS = tuple(f.name for f in fields(RunKey))
 """The columns that identify a run (sweep, method, task, variant, seed): its place in the layout."""
-RESULT_COLUMNS = (*RUN_KEYS, "iteration", "average_return", "std_return", "episodes", "status")
+RESULT_COLUMNS = (*RUN_KEYS, *EVAL_COLUMNS, "status")
 """The columns of `load`: the data contract the figures read."""
 RUN_COLUMNS = (*RUN_KEYS, "status", "evaluations", "last_iteration", "final_return", "error", "path")
 
@@ -141,9 +143,9 @@ def read_text(file: Path) -> str:
 
 
 def read_eval(path: Path) -> pd.DataFrame:
-    """eval.csv of one run directory as a frame (iteration, average_return, std_return, episodes)."""
+    """eval.csv of one run directory as a frame (`EVAL_COLUMNS`)."""
     lines = complete_lines(path / "eval.csv")
-    columns = ["iteration", "average_return", "std_return", "episodes"]
+    columns = list(EVAL_COLUMNS)
     if len(lines) <= 1:
         return pd.DataFrame({c: pd.Series(dtype="int64" if c in ("iteration", "episodes") else "float64")
                              for c in columns})

@@ -32,7 +32,7 @@ import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import Any, BinaryIO, Literal
 
 import hydra
 import numpy as np
@@ -52,13 +52,67 @@ from slidebench.learners.flat import compile_fallbacks
 from slidebench.loop import Budget, Loop, LoopLogger
 from slidebench.methods.protocol import Method
 from slidebench.methods.schema import config_of, configure
-from slidebench.record import Recorder, check_record_config, recorder_from_config
+from slidebench.record import Recorder, recorder_from_config
 
-EVAL_COLUMNS = ("iteration", "average_return", "std_return", "episodes")
 CONF = Path(__file__).resolve().parent / "conf"
-TOP_LEVEL = {"method", "budget", "scale", "task", "seed", "device", "compile", "threads", "run_dir",
-             "results_dir", "pretrained", "pretrain_only", "progress", "record",
-             "record_pretrain_every", "record_eval_episodes"}
+SEED_RANGE = 2**63                 # numpy's and torch's seeds: non-negative and below 2**63
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """The top level of a run's config (slidebench/conf/run.yaml documents each key), checked by
+    `config.build`: an unknown key, a wrong type or an out-of-range value is one ValueError
+    naming the key. Checks that need more than the values (a method's own keys, CUDA, files on
+    disk) are `validate`'s."""
+
+    task: str
+    seed: int
+    device: Literal["cpu", "cuda"]
+    compile: bool | None
+    threads: int
+    run_dir: str | None
+    results_dir: str
+    pretrained: str | None
+    pretrain_only: bool
+    progress: bool
+    record: bool
+    record_pretrain_every: int
+    record_eval_episodes: int | None
+    scale: str
+    budget: Budget
+    method: dict[str, Any]
+
+    def __post_init__(self) -> None:
+        if self.task not in targets():
+            families = [n for n in env_names() if n not in targets()]
+            raise ValueError(f"task: got {self.task!r}, expected a target task: "
+                             f"{', '.join(targets())} (the families {', '.join(families)} are "
+                             "pre-training spaces, not targets)")
+        for key, lowest in (("seed", 0), ("threads", 1)):
+            if not lowest <= getattr(self, key) < SEED_RANGE:
+                raise ValueError(f"{key}: got {getattr(self, key)!r}, expected an integer in "
+                                 f"[{lowest}, 2**63)")
+        if self.record_pretrain_every < 0:
+            raise ValueError(f"record_pretrain_every: got {self.record_pretrain_every!r}, expected "
+                             "a non-negative integer (iterations; 0 records no pre-training episodes)")
+        if self.record_eval_episodes is not None and self.record_eval_episodes < 0:
+            raise ValueError(f"record_eval_episodes: got {self.record_eval_episodes!r}, expected "
+                             "null (all) or a non-negative integer")
+        for field, value in vars(self.budget).items():   # stricter than the loop's (benchmarks)
+            if value < (1 if field != "pretrain_iters" else 0):
+                raise ValueError(f"budget.{field}: got {value}, expected a positive integer")
+        if self.budget.eval_every < EPISODE_STEPS:   # rounds run at episode ends: one per episode
+            raise ValueError(f"budget.eval_every: got {self.budget.eval_every}, expected at least "
+                             f"{EPISODE_STEPS} (one episode; evaluations run between episodes)")
+        if not FOLDER_NAME.match(self.scale):
+            raise ValueError(f"scale: got {self.scale!r}, expected a profile name (a folder name: "
+                             "letters, digits, _ and .), as slidebench/conf/scale/*.yaml set it")
+
+    @property
+    def path(self) -> Path:
+        """The run directory: `run_dir`, or the default place under `results_dir`."""
+        return Path(self.run_dir or Path(self.results_dir) / self.scale / "runs"
+                    / self.method["name"] / self.task / f"seed{self.seed}")
 
 
 def atomic_write(path: Path, data: bytes | Callable[[BinaryIO], object]) -> None:
@@ -77,59 +131,29 @@ def atomic_write(path: Path, data: bytes | Callable[[BinaryIO], object]) -> None
 
 
 def validate(cfg: Mapping[str, Any]) -> tuple[Budget, Path]:
-    """Check every top-level value before any compute; returns the budget and run directory."""
-    unknown = sorted(set(cfg) - TOP_LEVEL)
-    if unknown:
-        raise ValueError(f"unknown config key(s) {', '.join(unknown)}; allowed: "
-                         f"{', '.join(sorted(TOP_LEVEL))}")
-    if not isinstance(cfg["task"], str) or cfg["task"] not in targets():
-        families = [n for n in env_names() if n not in targets()]
-        raise ValueError(f"task: got {cfg['task']!r}, expected a target task: "
-                         f"{', '.join(targets())} (the families {', '.join(families)} are "
-                         "pre-training spaces, not targets)")
-    if cfg["device"] not in ("cpu", "cuda"):
-        raise ValueError(f"device: got {cfg['device']!r}, expected 'cpu' or 'cuda'")
-    if cfg["device"] == "cuda" and not torch.cuda.is_available():
+    """Check every value before any compute; returns the budget and run directory."""
+    top = build(RunConfig, cfg, "")
+    if top.device == "cuda" and not torch.cuda.is_available():
         raise ValueError("device: 'cuda' requested but torch.cuda.is_available() is False")
-    if cfg["compile"] not in (None, True, False):
-        raise ValueError(f"compile: got {cfg['compile']!r}, expected true, false or null")
-    for key, lowest in (("seed", 0), ("threads", 1)):
-        value = cfg[key]
-        if isinstance(value, bool) or not isinstance(value, int) or not lowest <= value < 2**63:
-            raise ValueError(f"{key}: got {value!r}, expected an integer in [{lowest}, 2**63)")
-    check_record_config(cfg)
-    budget = build(Budget, cfg["budget"], "budget")
-    for field, value in vars(budget).items():
-        if value < (1 if field != "pretrain_iters" else 0):
-            raise ValueError(f"budget.{field}: got {value}, expected a positive integer")
-    if budget.eval_every < EPISODE_STEPS:   # rounds run at episode ends: one per episode at most
-        raise ValueError(f"budget.eval_every: got {budget.eval_every}, expected at least "
-                         f"{EPISODE_STEPS} (one episode; evaluations run between episodes)")
-    constructor = methods.get(cfg["method"]["name"])
-    configure(config_of(constructor), cfg["method"], cfg["device"])  # every method.* key checked
-    if cfg["pretrained"] is not None and not Path(cfg["pretrained"]).is_file():
-        raise ValueError(f"pretrained: no file at {cfg['pretrained']!r}")
-    pretrain_only = cfg.get("pretrain_only", False)
-    if not isinstance(pretrain_only, bool):
-        raise ValueError(f"pretrain_only: got {pretrain_only!r}, expected true or false")
+    name = top.method["name"]
+    constructor = methods.get(name)
+    configure(config_of(constructor), top.method, top.device)  # every method.* key checked
+    if top.pretrained is not None and not Path(top.pretrained).is_file():
+        raise ValueError(f"pretrained: no file at {top.pretrained!r}")
     pretrains = getattr(constructor, "pretrains", False)
-    if cfg["pretrained"] is not None and not pretrains:
-        raise ValueError(f"pretrained: method {cfg['method']['name']!r} has no pre-training stage, "
+    if top.pretrained is not None and not pretrains:
+        raise ValueError(f"pretrained: method {name!r} has no pre-training stage, "
                          "so there are no skills to load")
-    if pretrain_only and not (pretrains and budget.pretrain_iters > 0 and cfg["pretrained"] is None):
-        raise ValueError(f"pretrain_only: method {cfg['method']['name']!r} has no pre-training stage "
+    if top.pretrain_only and not (pretrains and top.budget.pretrain_iters > 0
+                                  and top.pretrained is None):
+        raise ValueError(f"pretrain_only: method {name!r} has no pre-training stage "
                          "here (it needs pretrains, budget.pretrain_iters > 0 and no pretrained)")
-    if not isinstance(cfg["scale"], str) or not FOLDER_NAME.match(cfg["scale"]):
-        raise ValueError(f"scale: got {cfg['scale']!r}, expected a profile name (a folder name: "
-                         "letters, digits, _ and .), as slidebench/conf/scale/*.yaml set it")
     for key in ("results_dir", "run_dir"):
-        blocked = _file_on_path(cfg[key])
+        blocked = _file_on_path(getattr(top, key))
         if blocked is not None:
-            raise ValueError(f"{key}: got {cfg[key]!r}, expected a directory path, but {blocked} "
-                             "is a file")
-    run_dir = Path(cfg["run_dir"] or Path(cfg["results_dir"]) / cfg["scale"] / "runs"
-                   / cfg["method"]["name"] / cfg["task"] / f"seed{cfg['seed']}")
-    return budget, run_dir
+            raise ValueError(f"{key}: got {getattr(top, key)!r}, expected a directory path, but "
+                             f"{blocked} is a file")
+    return top.budget, top.path
 
 
 def _file_on_path(value: Any) -> Path | None:
@@ -197,7 +221,7 @@ class RunDir:
 
     def start(self) -> None:
         """A fresh start: drop whatever a crash before the first checkpoint left."""
-        atomic_write(self.eval_csv, (",".join(EVAL_COLUMNS) + "\n").encode())
+        atomic_write(self.eval_csv, (",".join(results.EVAL_COLUMNS) + "\n").encode())
         atomic_write(self.metrics, b"")
 
     def add_eval(self, iteration: int, returns: list[float]) -> float:

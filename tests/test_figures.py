@@ -540,3 +540,17 @@ def test_curves_draws_any_results_directory_without_touching_paper(tmp_path: Pat
     with pytest.raises(SystemExit) as exit_info:
         fig_main(["curves", str(tmp_path / "nothing")])
     assert exit_info.value.code == 2
+
+
+def test_a_malformed_sweep_file_is_one_error_naming_the_key(
+        tmp_path: Path, frame: pd.DataFrame, capsys: pytest.CaptureFixture[str]) -> None:
+    # The figures' grid is the sweep files'; a broken one stops the figure with the sweep's own
+    # message and exit 2 (bad input), not a traceback.
+    synthetic.write_tree(frame, tmp_path / "results")
+    sweeps = tmp_path / "sweeps"
+    sweeps.mkdir()
+    (sweeps / "comparison.yaml").write_text("methods: 3\ntasks: [PushEnv-A]\nseeds: [0]\n")
+    code = cli.main(["fig6", "--results", str(tmp_path / "results"), "--sweeps", str(sweeps),
+                         "--out", str(tmp_path / "out")])
+    assert code == 2
+    assert "fig6: error: methods: expected a non-empty list" in capsys.readouterr().err

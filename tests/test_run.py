@@ -163,6 +163,23 @@ def test_bad_values_fail_before_compute(tmp_path: Path, run_config, overrides, m
     assert not (tmp_path / "bad" / "config.yaml").exists()   # a rejected config is not stored
 
 
+REMOVED = object()
+
+
+@pytest.mark.parametrize("change, message", [
+    ({"sede": 0}, r"unknown key\(s\) 'sede'; allowed: task, seed"),
+    ({"budget": REMOVED}, "missing key.*budget"),
+    ({"method": ["slide"]}, "method: expected a mapping"),
+])
+def test_a_malformed_config_mapping_is_one_error(tmp_path: Path, run_config, change, message) -> None:
+    # What hydra's composition cannot produce, a caller of run() can (the sweep, a notebook).
+    cfg = {**run_config(f"run_dir={tmp_path / 'bad'}"), **change}
+    cfg = {k: v for k, v in cfg.items() if v is not REMOVED}
+    with pytest.raises(ValueError, match=message):
+        run(cfg)
+    assert not (tmp_path / "bad").exists()
+
+
 @pytest.mark.parametrize("overrides", [["method=nope"], ["not_a_key=1"], ["scale=huge"]])
 def test_bad_keys_fail_in_composition(run_config, overrides) -> None:
     with pytest.raises(ConfigCompositionException):

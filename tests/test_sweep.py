@@ -198,6 +198,7 @@ BAD_CLI = [
     (["slurm.array_parallelism=0"], "slurm.array_parallelism: got 0"),
     (["slurm.timeout_min=1"], "slurm.signal_delay_s: got 120, expected less than the time limit"),
     (["slurm=gpu"], "slurm: set one field"),
+    (["slurm.additional_parameters=[qos]"], "slurm.additional_parameters: expected a mapping"),
     (["seed=3"], "'seed' is set by the sweep itself.*seeds="),
     (["task=PushEnv-B"], "'task' is set by the sweep itself.*tasks="),
     (["run_dir=/tmp/x"], "'run_dir' is set by the sweep itself.*results_dir="),

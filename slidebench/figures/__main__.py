@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 from slidebench.figures import PROG
 from slidebench.figures.data import MissingRunsError, NoResultsError
+from slidebench.sweep.spec import SweepError
 
 
 @dataclass(frozen=True)
@@ -70,6 +71,9 @@ def run(name: str, argv: list[str], *, skip_empty: bool = False) -> int:
     except (MissingRunsError, FileNotFoundError) as err:
         print(f"{name}: error: {err}", file=sys.stderr)
         return 1
+    except SweepError as err:            # a malformed sweep file the figure's grid comes from
+        print(f"{name}: error: {err}", file=sys.stderr)
+        return 2
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -25,13 +25,15 @@ from slidebench.figures.plotting import (
     save,
     task_panels,
 )
+from slidebench.sweep.spec import DEFAULT_VARIANT
 
 NAME = "curves"
 
 
 def label(method: str, variant: str) -> str:
     """A line's name: the method, and its variant when the sweep had variants."""
-    return method_label(method) if variant in ("", "default") else f"{method_label(method)} {variant}"
+    plain = variant in ("", DEFAULT_VARIANT)
+    return method_label(method) if plain else f"{method_label(method)} {variant}"
 
 
 def draw(frame: pd.DataFrame, oracle: pd.DataFrame | None, out: str | Path) -> list[Path]:

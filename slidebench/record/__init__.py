@@ -11,9 +11,8 @@ from slidebench.record.writer import (
     Recorder,
     RunInfo,
     Schedule,
-    check_record_config,
     recorder_from_config,
 )
 
 __all__ = ["RecordedEpisode", "Recorder", "RunInfo", "Schedule", "read_episodes",
-           "check_record_config", "recorder_from_config"]
+           "recorder_from_config"]

@@ -349,26 +349,11 @@ class Recorder:
 def recorder_from_config(run_dir: Path, cfg: Mapping[str, Any], family: str,
                          pretrain_iters: int) -> Recorder | None:
     """The run's recorder from its config keys `record`, `record_pretrain_every` and
-    `record_eval_episodes` (see conf/run.yaml; `check_record_config` has checked them, as
-    `slidebench.run.validate` does), or None when recording is off."""
+    `record_eval_episodes` (see conf/run.yaml; `slidebench.run.RunConfig` has checked them), or
+    None when recording is off."""
     if not cfg["record"]:
         return None
     return Recorder(run_dir / "recordings",
                     RunInfo(cfg["method"]["name"], cfg["task"], family, int(cfg["seed"])),
                     Schedule(pretrain_iters, cfg["record_pretrain_every"],
                              eval_episodes=cfg["record_eval_episodes"]))
-
-
-def check_record_config(cfg: Mapping[str, Any]) -> None:
-    """ValueError naming `record`, `record_pretrain_every` or `record_eval_episodes` when its value
-    is not allowed (run-config validation calls this before any compute)."""
-    if not isinstance(cfg["record"], bool):
-        raise ValueError(f"record: got {cfg['record']!r}, expected true or false")
-    every, per_round = cfg["record_pretrain_every"], cfg["record_eval_episodes"]
-    if isinstance(every, bool) or not isinstance(every, int) or every < 0:
-        raise ValueError(f"record_pretrain_every: got {every!r}, expected a non-negative integer "
-                         "(iterations; 0 records no pre-training episodes)")
-    if per_round is not None and (isinstance(per_round, bool) or not isinstance(per_round, int)
-                                  or per_round < 0):
-        raise ValueError(f"record_eval_episodes: got {per_round!r}, expected null (all) or a "
-                         "non-negative integer")

@@ -39,6 +39,18 @@ class SweepError(ValueError):
     """Bad sweep input: the message names the offending key or value and the valid choices."""
 
 
+def _check_counts(section: str, settings: Any) -> None:
+    """SweepError unless every number of a launcher's settings is at least 1 (0 where allowed)."""
+    for f in dataclasses.fields(settings):
+        value = getattr(settings, f.name)
+        if not isinstance(value, int | float) or isinstance(value, bool):
+            continue
+        lowest = 0 if f.name in _MAY_BE_ZERO else 1
+        if value < lowest:
+            raise SweepError(f"{section}.{f.name}: got {value}, expected "
+                             f"{'a non-negative number' if lowest == 0 else 'at least 1'}")
+
+
 @dataclass(frozen=True)
 class LocalSettings:
     """launcher=local: submitit's LocalExecutor on this machine."""
@@ -47,6 +59,9 @@ class LocalSettings:
     """Runs at once; 0: one per CPU core available to this process."""
     timeout_min: int = 30 * 24 * 60
     """Per-run wall-clock limit (submitit's local default is 2 minutes, far too short)."""
+
+    def __post_init__(self) -> None:
+        _check_counts("local", self)
 
 
 @dataclass(frozen=True)
@@ -69,6 +84,13 @@ class SlurmSettings:
     """Seconds before the time limit at which Slurm signals the job to checkpoint and requeue."""
     additional_parameters: dict[str, Any] = field(default_factory=dict)
     """Passed to sbatch as is, e.g. {qos: high, account: lab}."""
+
+    def __post_init__(self) -> None:
+        _check_counts("slurm", self)
+        if self.signal_delay_s >= 60 * self.timeout_min:
+            raise SweepError(f"slurm.signal_delay_s: got {self.signal_delay_s}, expected less than "
+                             f"the time limit (slurm.timeout_min={self.timeout_min} min): the "
+                             "requeue signal would come before the run could start")
 
 
 @dataclass(frozen=True)
@@ -194,25 +216,11 @@ def _settings(cls: type, where: str, base: Any, updates: Mapping[str, Any]) -> A
     if not isinstance(base, dict):
         raise SweepError(f"{where}: expected a mapping, got {base!r}")
     try:
-        settings: Any = build(cls, {**base, **updates}, where)
+        return build(cls, {**base, **updates}, where)
+    except SweepError:
+        raise
     except ValueError as err:
         raise SweepError(str(err)) from None
-    for f in dataclasses.fields(settings):
-        value = getattr(settings, f.name)
-        if not isinstance(value, int | float) or isinstance(value, bool):
-            continue
-        lowest = 0 if f.name in _MAY_BE_ZERO else 1
-        if value < lowest:
-            raise SweepError(f"{where}.{f.name}: got {value}, expected "
-                             f"{'a non-negative number' if lowest == 0 else 'at least 1'}")
-    if isinstance(settings, SlurmSettings) and settings.signal_delay_s >= 60 * settings.timeout_min:
-        raise SweepError(f"{where}.signal_delay_s: got {settings.signal_delay_s}, expected less than "
-                         f"the time limit ({where}.timeout_min={settings.timeout_min} min): the "
-                         "requeue signal would come before the run could start")
-    if isinstance(settings, SlurmSettings) and not isinstance(settings.additional_parameters, dict):
-        raise SweepError(f"{where}.additional_parameters: expected a mapping, "
-                         f"got {settings.additional_parameters!r}")
-    return settings
 
 
 def split_cli(args: Sequence[str]) -> tuple[dict[str, Any], tuple[str, ...]]:
