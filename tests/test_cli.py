@@ -23,7 +23,7 @@ from slidebench.figures import __main__ as figures
 CLIS: dict[str, tuple[str, tuple[str, ...]]] = {
     "slidebench.figures": ("slidebench.figures.__main__", (*figures.COMMANDS, "all")),
     "slidebench.bench": ("slidebench.bench.__main__", tuple(bench.BENCHMARKS)),
-    "slidebench.sweep": ("slidebench.sweep.__main__", ("--dry-run",)),
+    "slidebench.sweep": ("slidebench.sweep.__main__", ("--dry-run", "--rates", "--slots")),
     "slidebench.methods": ("slidebench.methods.__main__", ("new",)),
     "slidebench.replay": ("slidebench.record.replay", ("--episode", "--out", "--list")),
     "slidebench.demo": ("slidebench.demo", ("--episodes", "--seed")),

@@ -40,6 +40,8 @@ COMMANDS: dict[str, Command] = {
     "pretraining": Command("slidebench.figures.pretraining", "pretraining RUN_DIR...: what a "
                                                              "SLIDE pre-training run learned "
                                                              "(generator, q, skills)"),
+    "budget": Command("slidebench.figures.budget", "the smallest scale (scale=lab) at which the "
+                                                   "paper-budget spot check's orders appeared"),
     "profile": Command("slidebench.figures.profiles", "performance profile and IQM/mean CIs"),
     "stats": Command("slidebench.figures.summary", "aggregate statistics -> paper/stats.csv"),
     "report": Command("slidebench.figures.report", "paper/REPORT.md: verdicts on the paper's claims"),

@@ -1,0 +1,128 @@
+"""Choosing scale=lab from paper-budget curves: where the orders between methods settle."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import synthetic_results as synthetic
+import yaml
+
+from slidebench.figures import budget
+from slidebench.figures.__main__ import main as figures_main
+
+PAPER = {"pretrain_iters": 500_000, "target_iters": 800_000, "eval_every": 10_000,
+         "eval_episodes": 50, "checkpoint_every": 10_000}
+ITERS = np.arange(0, 800_001, 10_000)
+
+
+def curve(level: float, start: int, std: float = 0.5) -> pd.DataFrame:
+    """An eval.csv that is 0 before `start` and `level` from it on."""
+    values = np.where(start <= ITERS, level, 0.0)
+    return pd.DataFrame({"iteration": ITERS, "average_return": values, "std_return": std,
+                         "episodes": 50})
+
+
+def test_the_target_budget_is_where_every_pair_stands_as_at_the_end() -> None:
+    curves = {"slide": curve(1.6, 300_000), "sac": curve(1.0, 100_000), "hrl": curve(0.0, 0)}
+    settled, full = budget.settled_iteration(curves, "PushEnv-A", gap=0.2)
+    assert {(s.a, s.b): s.sign for s in full} == {("hrl", "sac"): -1, ("hrl", "slide"): -1,
+                                                 ("sac", "slide"): -1}
+    # mean of the last 3 rounds: at 300k slide is (0 + 0 + 1.6) / 3 < sac, at 310k within the gap
+    # of it (1.07 vs 1.0), from 320k ahead for good
+    assert settled == 320_000
+
+
+def test_an_early_lead_that_closes_is_no_order() -> None:
+    late = curve(1.0, 600_000)
+    early = curve(1.0, 50_000)
+    settled, full = budget.settled_iteration({"a": early, "b": late}, "T", gap=0.2)
+    assert [s.sign for s in full] == [0]
+    assert settled == 620_000          # a stays ahead of b until b's last-3 mean is within the gap
+
+
+def test_the_curves_cannot_choose_when_nothing_differs() -> None:
+    flat = {("PushEnv-A", m): curve(0.0, 0) for m in ("slide", "sac")}
+    with pytest.raises(budget.NoOrderingError, match="no pair of methods differs by 0.1"):
+        budget.choose(flat, {"PushEnv-A": 2.0}, {}, PAPER)
+
+
+def test_evaluation_episodes_make_each_gap_two_standard_errors_wide() -> None:
+    curves = {("T", "a"): curve(0.6, 0, std=1.0), ("T", "b"): curve(0.0, 0, std=1.0)}
+    (s,) = budget.standings({m: c for (_, m), c in curves.items()}, "T", 800_000, gap=0.1)
+    # (2 x 1.96)^2 x (1 + 1) / (3 rounds x 0.6^2) = 28.5
+    assert budget.eval_episodes(curves, [s], 800_000, most=50) == 29
+    assert budget.eval_episodes(curves, [s], 800_000, most=20) == 20
+    wide = {("T", "a"): curve(5.0, 0, std=1.0), ("T", "b"): curve(0.0, 0, std=1.0)}
+    (s,) = budget.standings({m: c for (_, m), c in wide.items()}, "T", 800_000, gap=0.1)
+    assert budget.eval_episodes(wide, [s], 800_000, most=50) == budget.MIN_EPISODES
+
+
+def pretrain_metrics(step_at: int, end: int = 500_000) -> pd.DataFrame:
+    """Per-episode pre-training rows whose two statistics step from one level to another."""
+    its = np.arange(20, end + 1, 20)
+    up = (its >= step_at).astype(float)
+    return pd.DataFrame({"phase": "pretrain", "iteration": its, "return": 0.0,
+                         "generator/entropy": 12.0 - 9.0 * up,
+                         "discriminator/heldout_accuracy": 0.02 + 0.1 * up})
+
+
+def test_a_pretraining_statistic_settles_after_its_step_and_the_smoothing() -> None:
+    settled = budget.pretrain_settled(pretrain_metrics(200_000))
+    # bins of 5k; a trailing mean over 10 bins is within 20 % of the step 8 bins after it
+    assert set(settled) == set(budget.PRETRAIN_STATS)
+    for value in settled.values():
+        assert 230_000 <= value <= 245_000
+    noisy = pretrain_metrics(200_000).assign(**{"generator/entropy": lambda f: f["generator/entropy"]
+                                                + np.random.default_rng(0).normal(0, 3, len(f))})
+    assert budget.pretrain_settled(noisy)["generator/entropy"] < 300_000
+
+
+def write_spotcheck(root: Path) -> Path:
+    """A spot-check folder: SLIDE's pre-training and three complete target runs."""
+    rows = [{"sweep": "spotcheck", "method": m, "task": "PushEnv-A", "variant": "default",
+             "seed": 0, "iteration": int(it), "average_return": float(v), "std_return": 0.5,
+             "status": "complete"}
+            for m, c in {"slide": curve(1.6, 300_000), "sac": curve(1.0, 100_000),
+                         "hrl": curve(0.0, 0)}.items()
+            for it, v in zip(c["iteration"], c["average_return"], strict=True)]
+    synthetic.write_tree(pd.DataFrame(rows), root, budget=PAPER)
+    pre = root / "spotcheck" / "slide" / "PushEnv" / "default" / "seed0"
+    pre.mkdir(parents=True)
+    (pre / "config.yaml").write_text(yaml.safe_dump({
+        "task": "PushEnv-A", "seed": 0, "pretrain_only": True, "budget": PAPER,
+        "method": {"name": "slide", "n_skills": 4, "generator": "learned",
+                   "generator_learner": {"hidden": 8, "target_entropy": 3.0}}}))
+    (pre / "status.json").write_text(json.dumps({"state": "complete", "seconds": 9000}))
+    (pre / "eval.csv").write_text("iteration,average_return,std_return,episodes\n")
+    with (pre / "metrics.jsonl").open("w") as f:
+        for row in pretrain_metrics(150_000).to_dict("records"):
+            f.write(json.dumps(row) + "\n")
+    synthetic.oracle_table({"PushEnv-A": 2.0}).reset_index().to_csv(root / "oracle.csv", index=False)
+    return root / "spotcheck"
+
+
+def test_the_command_writes_a_loadable_profile_and_its_evidence(tmp_path: Path) -> None:
+    folder = write_spotcheck(tmp_path / "paper")
+    out = tmp_path / "out"
+    assert figures_main(["budget", "--spotcheck", str(folder), "--out", str(out)]) == 0
+    report = json.loads((out / "lab-scale.json").read_text())
+    assert report["choice"] == {"pretrain_iters": 190_000, "target_iters": 320_000,
+                                "eval_every": 16_000, "eval_episodes": 10,
+                                "checkpoint_every": 16_000}
+    assert any("One seed" in line for line in report["summary"])
+    profile = yaml.safe_load((out / "lab-scale.yaml").read_text())
+    paper_profile = yaml.safe_load(Path("slidebench/conf/scale/paper.yaml").read_text())
+    assert set(profile) == set(paper_profile)
+    assert profile["scale"] == "lab" and profile["budget"] == report["choice"]
+
+
+def test_unfinished_runs_stop_the_choice(tmp_path: Path) -> None:
+    folder = write_spotcheck(tmp_path / "paper")
+    status = folder / "sac" / "PushEnv-A" / "default" / "seed0" / "status.json"
+    status.write_text(json.dumps({"state": "running"}))
+    assert figures_main(["budget", "--spotcheck", str(folder), "--out", str(tmp_path / "o")]) == 1
+    assert not (tmp_path / "o").exists()
