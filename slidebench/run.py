@@ -189,13 +189,16 @@ def method_factory(cfg: Mapping[str, Any]) -> Callable[[EnvInfo], Method]:
 @dataclass
 class Checkpoint:
     """What checkpoint.pt holds: the loop's state (method, random streams, counters), the
-    process's torch RNG, every code version that worked on the run (oldest first) and how many
-    rows of eval.csv and metrics.jsonl had been written when it was taken."""
+    process's torch RNG, every code version that worked on the run (oldest first), how many
+    rows of eval.csv and metrics.jsonl had been written when it was taken, and the wall seconds
+    the run had taken up to it, summed over the processes that worked on it (0 in checkpoints
+    written before it was kept)."""
 
     loop: dict[str, Any]
     torch_rng: torch.Tensor
     code: list[str]
     rows: dict[str, int]
+    seconds: float = 0.0
 
 
 def load_checkpoint(path: Path) -> Checkpoint:
@@ -237,9 +240,10 @@ class RunDir:
     def save_skills(self, skills: Mapping[str, Any]) -> None:
         atomic_write(self.skills, lambda f: torch.save(skills, f))
 
-    def save_checkpoint(self, loop: Loop, code: list[str]) -> None:
+    def save_checkpoint(self, loop: Loop, code: list[str], seconds: float) -> None:
         ck = Checkpoint(loop.state_dict(), torch.get_rng_state(), code,
-                        {"eval": self._rows(self.eval_csv), "metrics": self._rows(self.metrics)})
+                        {"eval": self._rows(self.eval_csv), "metrics": self._rows(self.metrics)},
+                        round(seconds, 1))
         atomic_write(self.checkpoint, lambda f: torch.save(vars(ck), f))
 
     def resume(self) -> Checkpoint | None:
@@ -277,7 +281,10 @@ class RunLogger(LoopLogger):
     """A run's `LoopLogger`: evaluations to eval.csv (not in a pre-training-only job), episode
     metrics to metrics.jsonl, checkpoints to checkpoint.pt, and at the stage boundary the skills
     as pre-training left them to skills.pt (a run that loaded `pretrained` skills has none of its
-    own: later ones are finetuned on the target); the progress bar follows."""
+    own: later ones are finetuned on the target); the progress bar follows. `seconds()` is the
+    run's wall time so far: this process's, plus what the checkpoint it resumed from had taken
+    (work redone after a crash counts once), so status.json's `seconds` is the run's cost
+    however many times it was resumed."""
 
     def __init__(self, rundir: RunDir, own_skills: bool, evaluations: bool, code: list[str]
                  ) -> None:
@@ -286,6 +293,10 @@ class RunLogger(LoopLogger):
         self.own_skills, self.evaluations = own_skills, evaluations
         self.code = code   # every code version that worked on this run, oldest first
         self.last_eval: float | None = None
+        self.started, self.seconds_before = time.time(), 0.0
+
+    def seconds(self) -> float:
+        return self.seconds_before + time.time() - self.started
 
     def evaluated(self, iteration: int, returns: list[float]) -> None:
         if self.evaluations:
@@ -300,7 +311,7 @@ class RunLogger(LoopLogger):
         if (self.own_skills and loop.state.phase == "target" and loop.method.pretrains
                 and not self.rundir.skills.is_file()):
             self.rundir.save_skills(loop.method.skills_state_dict())
-        self.rundir.save_checkpoint(loop, self.code)
+        self.rundir.save_checkpoint(loop, self.code, self.seconds())
 
 
 def code_version(root: Path | None = None) -> str:
@@ -361,7 +372,6 @@ def _run(cfg: Mapping[str, Any], budget: Budget, rundir: RunDir, recorder: Recor
         print(f"{rundir.path}: already complete")
         return rundir.path
     setup_torch(cfg)
-    started = time.time()
     fallbacks_before = len(compile_fallbacks())
     if pretrain_only:   # the loop ends right after the stage boundary (one eval, dropped)
         budget = dataclasses.replace(budget, target_iters=0)
@@ -380,6 +390,7 @@ def _run(cfg: Mapping[str, Any], budget: Budget, rundir: RunDir, recorder: Recor
     checkpoint = rundir.resume()
     if checkpoint is not None:
         logger.code = list(dict.fromkeys([*checkpoint.code, code]))
+        logger.seconds_before = checkpoint.seconds
         loop.load_state_dict(checkpoint.loop)
         torch.set_rng_state(checkpoint.torch_rng)
         bar.update(loop.state.iteration + (pretrain_steps if loop.state.phase == "target" else 0))
@@ -396,7 +407,7 @@ def _run(cfg: Mapping[str, Any], budget: Budget, rundir: RunDir, recorder: Recor
     if recorder is not None:
         recorder.close()
     logger.checkpoint(loop)
-    rundir.write_status("complete", seconds=round(time.time() - started, 1),
+    rundir.write_status("complete", seconds=round(logger.seconds(), 1),
                         final_return=logger.last_eval, code=code, code_history=logger.code,
                         compile_fallbacks=compile_fallbacks()[fallbacks_before:])
     return rundir.path

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import torch
 from example_method import ExampleRandom
 from hydra.errors import ConfigCompositionException
 
@@ -74,12 +75,18 @@ def test_same_seed_same_curve_and_resume_matches(tmp_path: Path, run_config,
         run(run_config(f"run_dir={tmp_path / 'c'}", *TINY))
     monkeypatch.undo()
     assert 0 < len(pd.read_csv(tmp_path / "c" / "eval.csv")) < len(pd.read_csv(first / "eval.csv"))
+    # the run's cost carries over a resume: say the crashed process had worked for a day
+    saved = torch.load(tmp_path / "c" / "checkpoint.pt", weights_only=False)
+    assert saved["seconds"] > 0
+    torch.save({**saved, "seconds": 86_400.0}, tmp_path / "c" / "checkpoint.pt")
     run(run_config(f"run_dir={tmp_path / 'c'}", *TINY))
     resumed = pd.read_csv(tmp_path / "c" / "eval.csv")
     assert pd.read_csv(first / "eval.csv").equals(resumed)
     assert (first / "metrics.jsonl").read_text() == (tmp_path / "c" / "metrics.jsonl").read_text()
     status = json.loads((tmp_path / "c" / "status.json").read_text())
     assert status["code_history"] == ["an-older-commit", status["code"]]   # resumed by newer code
+    assert 86_400 < status["seconds"] < 86_400 + json.loads((first / "status.json").read_text())[
+        "seconds"] * 10
 
 
 def test_a_run_directory_holds_one_config(tmp_path: Path, run_config) -> None:
