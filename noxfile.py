@@ -155,12 +155,28 @@ def _reproduce(session: nox.Session, sweeps: tuple[str, ...], commands: tuple[st
         shared_run(session, *FIGURES, command, "--results", results, "--out", "paper")
 
 
+SPOTCHECK = Path("results/paper/spotcheck")
+SPOTCHECK_OUT = "paper/spotcheck"
+
+
+def spotcheck_pretrainings() -> list[str]:
+    """The spot check's committed SLIDE pre-training runs (those with their skills.pt)."""
+    return sorted(p.parent.as_posix() for p in SPOTCHECK.glob("slide/*/*/seed*/skills.pt"))
+
+
 @shared_session
 def figures(session: nox.Session) -> None:
     """Redraw every figure, the statistics and paper/REPORT.md from the committed results
     (results/mini-legacy: runs of an older code version, see README; `-- --results results/mini`
-    for a fresh laptop-scale reproduction's)."""
+    for a fresh laptop-scale reproduction's), and the paper-budget spot check's figures from
+    results/paper/spotcheck: each pre-training's figure, Fig. 5 from their last recordings, and
+    the scale=lab choice once every spot-check run is complete."""
     install(session)
+    runs = spotcheck_pretrainings()
+    if runs:
+        shared_run(session, *FIGURES, "pretraining", *runs, "--out", SPOTCHECK_OUT)
+        shared_run(session, *FIGURES, "fig5", *runs, "--out", SPOTCHECK_OUT)
+        shared_run(session, *FIGURES, "budget", success_codes=[0, 1])
     shared_run(session, *FIGURES, "all", "--results", "results/mini-legacy", "--out", "paper",
                *session.posargs)
 
