@@ -171,3 +171,16 @@ def test_a_run_dir_without_metrics_or_without_a_generator_is_one_line_and_exit_2
 def test_episode_lengths_come_from_the_steps_between_logged_episodes() -> None:
     metrics = pd.DataFrame({"iteration": [20, 40, 60, 80, 85, 90, 95, 100, 105, 110]})
     assert pretraining.episode_lengths(metrics, fraction=0.2) == {"first": 20.0, "last": 5.0}
+
+
+def test_a_diverging_critic_shows_in_the_sac_summary() -> None:
+    its = np.arange(20, 100_001, 20)
+    loss = np.where((its > 40_000) & (its < 60_000), 1e9, 0.01)
+    metrics = pd.DataFrame({"iteration": its, "skill/critic_loss": loss,
+                            "skill/alpha": np.logspace(-6, 1, len(its))})
+    health = pretraining.sac_health(metrics)
+    assert health["critic_loss_max"] == pytest.approx(1e9)
+    assert 40_000 < health["critic_loss_max_at"] < 60_000
+    assert health["critic_loss_last"] == pytest.approx(0.01)
+    assert health["alpha_min"] < 1e-3 and health["alpha_max"] > 9
+    assert pretraining.sac_health(metrics.drop(columns="skill/critic_loss")) == {}

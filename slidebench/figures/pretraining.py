@@ -252,6 +252,20 @@ def episode_lengths(metrics: pd.DataFrame, fraction: float = 0.1) -> dict[str, f
     return {"first": float(lengths[:k].mean()), "last": float(lengths[-k:].mean())}
 
 
+def sac_health(metrics: pd.DataFrame) -> dict[str, float]:
+    """The skills' SAC over the run, on the trends' bins: the range of α and the peak critic
+    loss with where it was (a critic that diverges shows here long before in the returns)."""
+    trend = binned(metrics)
+    if "skill/critic_loss" not in trend or trend["skill/critic_loss"].isna().all():
+        return {}
+    loss, alpha = trend["skill/critic_loss"], trend["skill/alpha"]
+    peak = int(loss.idxmax())
+    return {"alpha_min": float(alpha.min()), "alpha_max": float(alpha.max()),
+            "critic_loss_max": float(loss.max()),
+            "critic_loss_max_at": float(trend["iteration"].iloc[peak]),
+            "critic_loss_last": float(loss.dropna().iloc[-1])}
+
+
 def summary(run: PretrainingRun, dists: SkillDistributions, source: str) -> dict[str, Any]:
     """The figure's numbers: the run, the trends' last bin, per skill and per parameter the
     generator at the end, and the headline concentration per GROUPS entry."""
@@ -278,6 +292,7 @@ def summary(run: PretrainingRun, dists: SkillDistributions, source: str) -> dict
     groups = {g: [p.name for p in space.parameters if group_of(p.name) == g] for g in GROUPS}
     return {
         "episode_length": episode_lengths(run.metrics),
+        "skill_sac": sac_health(run.metrics),
         "run_dir": str(run.path), "family": run.family, "method": run.method,
         "generator": run.generator, "source": source, "n_skills": run.n_skills,
         "target_entropy": run.target_entropy, "max_entropy": max_entropy(space),

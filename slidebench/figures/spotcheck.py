@@ -91,6 +91,12 @@ def pretraining_lines(summary: Mapping[str, Any], family: str) -> list[str]:
              f"- skills' SAC α {last['skill/alpha']:.1e}, policy entropy {last['skill/entropy']:.2f}",
              f"- feasibility: mean episode return {last['return']:.4f} over the last 1% of "
              "pre-training"]
+    sac = summary.get("skill_sac") or {}
+    if sac:
+        lines.append(f"- skills' SAC over the run: α between {sac['alpha_min']:.1e} and "
+                     f"{sac['alpha_max']:.1e}; critic loss peaked at {sac['critic_loss_max']:.3g} "
+                     f"(around iteration {sac['critic_loss_max_at']:,.0f}), last "
+                     f"{sac['critic_loss_last']:.3g}")
     if "episode_length" in summary:
         first, final = summary["episode_length"]["first"], summary["episode_length"]["last"]
         lines.append(f"- mean episode length {first:.1f} steps over the first 10% of the episodes, "
