@@ -61,6 +61,13 @@ def test_evaluation_episodes_make_each_gap_two_standard_errors_wide() -> None:
     assert budget.eval_episodes(wide, [s], 800_000, most=50) == budget.MIN_EPISODES
 
 
+def test_without_pretraining_curves_the_paper_pretraining_budget_stays() -> None:
+    curves = {("PushEnv-A", "slide"): curve(1.6, 300_000), ("PushEnv-A", "sac"): curve(0.0, 0)}
+    choice = budget.choose(curves, {"PushEnv-A": 2.0}, {}, PAPER)
+    # against a flat 0, slide is ahead (by 1.6 / 3 > 0.2) from its first evaluation at 1.6
+    assert choice.pretrain_iters == PAPER["pretrain_iters"] and choice.target_iters == 300_000
+
+
 def pretrain_metrics(step_at: int, end: int = 500_000) -> pd.DataFrame:
     """Per-episode pre-training rows whose two statistics step from one level to another."""
     its = np.arange(20, end + 1, 20)

@@ -210,7 +210,9 @@ def choose(curves: Mapping[tuple[str, str], pd.DataFrame], oracle: Mapping[str, 
             "choose a scale")
     target = round_up(max(settled.values()), int(paper["eval_every"]))
     pre = {family: pretrain_settled(frame) for family, frame in sorted(pretrain_metrics.items())}
-    pretrain = round_up(max((v for d in pre.values() for v in d.values()), default=ROUND_TO))
+    settled_pre = [v for d in pre.values() for v in d.values()]
+    # no pre-training curves, no proxy: keep the paper's pre-training budget
+    pretrain = round_up(max(settled_pre)) if settled_pre else int(paper["pretrain_iters"])
     every = max(1000, round_up(target / EVAL_ROUNDS, 1000))
     episodes = eval_episodes(curves, ordered, target, int(paper["eval_episodes"]))
     return Choice(min(pretrain, int(paper["pretrain_iters"])), target, every, episodes,
