@@ -15,7 +15,8 @@ So the smallest budget that still answers it is read off the paper-budget spot c
 - pre-training iterations: the target curves start from skills pre-trained for the full budget, so
   they cannot say how short a pre-training may be. The proxy is the pre-training's own curves:
   the first iteration from which each of PRETRAIN_STATS, smoothed over a tenth of the run, stays
-  within SETTLE of its total change from its final value. It is a proxy and is reported as one.
+  within SETTLE of its total change from its final value (the paper's budget when there are no
+  such curves). It is a proxy and is reported as one.
 - evaluation episodes: the fewest per round for which each ordered pair's gap at T is at least
   two standard errors wide (Z) per side, from the per-episode spread the paper-budget rounds saw.
 
