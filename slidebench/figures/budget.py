@@ -31,7 +31,7 @@ import argparse
 import json
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -86,7 +86,7 @@ class Choice:
     standings: list[Standing]
     target_settled: dict[str, int]
     pretrain_settled: dict[str, dict[str, int]]
-    paper: dict[str, int] = field(default_factory=dict)
+    paper: dict[str, int]
 
     def profile(self) -> dict[str, Any]:
         """The budget block of a scale profile."""
