@@ -309,7 +309,8 @@ def test_actions_stay_within_the_envs_bounds(run_config, method: str) -> None:
     within the env's own bounds, and one whose contract says `spans_actions` uses both halves of
     every dimension's range, the finger's included (unmapped [-1, 1] actions would send "fully
     open" for all of its lower half)."""
-    cfg = run_config("task=TidyEnv-B", *tiny(run_config, method))
+    # uniform warmup actions would span the range whatever the policy's mapping: policy only
+    cfg = run_config("task=TidyEnv-B", *tiny(run_config, method), "method.stage.uniform_warmup=false")
     actions: list[np.ndarray] = []
 
     class Watch:
@@ -329,6 +330,38 @@ def test_actions_stay_within_the_envs_bounds(run_config, method: str) -> None:
     if contract_of(methods.get(method)).spans_actions:
         middle = (spec.minimum + spec.maximum) / 2
         assert (taken < middle).any(axis=0).all() and (taken > middle).any(axis=0).all()
+
+
+@pytest.mark.parametrize("method", ["sac", "slide"])
+@pytest.mark.parametrize("uniform", [True, False])
+def test_sac_from_scratch_acts_uniformly_during_its_warmup(run_config, method: str,
+                                                           uniform: bool) -> None:
+    """A SAC learner trained from scratch (the baseline's target stage, a pre-training's skills)
+    explores with uniform random actions until its warmup ends, as SAC's reference
+    implementations do; a fresh policy's own actions stay near the workspace's centre. The
+    hierarchy's target stage always acts through its skills, and evaluation is greedy."""
+    cfg = run_config(*tiny(run_config, method), "method.stage.warmup=1000000",
+                     f"method.stage.uniform_warmup={str(uniform).lower()}")
+    taken: dict[tuple[str, bool], list[np.ndarray]] = {}
+
+    class Watch:
+        def on_episode_start(self, _env: Any, context: Any, _ts: Any) -> None:
+            self.key = (context.phase, context.evaluation)
+
+        def on_step(self, _env: Any, action: np.ndarray, *_args: Any) -> None:
+            taken.setdefault(self.key, []).append(np.asarray(action))
+
+        def on_episode_end(self, *_args: Any) -> None: ...
+
+    loop = loop_module.Loop(lambda info: methods.get(method)(info, cfg["method"], 0), "PushEnv-B",
+                            0, loop_module.Budget(200, 200, 100, 2, 10**9), observers=[Watch()])
+    loop.run()
+    scratch = "target" if method == "sac" else "pretrain"
+    spread = {key: np.stack(a).std(axis=0).min() for key, a in taken.items()}
+    # uniform over [-1, 1]: std 0.577 per dimension; a fresh policy's: ~0.2
+    assert (spread[(scratch, False)] > 0.45) == uniform
+    assert all(v < 0.45 for (phase, evaluation), v in spread.items()
+               if evaluation or phase != scratch)
 
 
 # ----- SLIDE: the generator is scored on episodes q has not trained on --------------------------

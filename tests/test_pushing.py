@@ -21,11 +21,6 @@ from slidebench.envs.tabletop import N_SLOTS
 CLEARLY_ABOVE = 0.002       # m above the resting height: "clearly above its support"
 MAX_AIRBORNE_MS = 30.0      # issue 14: average lift-off time per oracle episode
 MAX_SPEED = 1.0             # issue 14: peak object speed, m/s
-# Known residual (tasks/README.md, "Known issues"): after lagging behind its target at the start
-# of a step the hand surges (the tip reached 1.0 m/s on an 8 cm oracle push, nominal 0.42) and a
-# dish it strikes leaves at up to ~1.2 m/s, in about 1 oracle episode of 40. Between MAX_SPEED and
-# this the test is an expected failure; above it (before issue 14: 1.0-1.8 m/s) it fails.
-RESIDUAL_SPEED = 1.3
 EPISODES = 40
 PUSH_TARGETS = [name for name, t in targets().items() if t.family == "PushEnv"]
 
@@ -85,6 +80,4 @@ def test_oracle_pushes_keep_objects_on_the_table_and_slower_than_1_m_s(name: str
             ts = env.step(policy(ts))
     airborne_ms = 1000.0 * airborne_s / EPISODES
     assert airborne_ms <= MAX_AIRBORNE_MS, (name, airborne_ms)
-    assert peak <= RESIDUAL_SPEED, (name, peak)
-    if peak > MAX_SPEED:
-        pytest.xfail(f"{name}: peak object speed {peak:.2f} m/s, the known hand surge (issue 14)")
+    assert peak <= MAX_SPEED, (name, peak)

@@ -53,6 +53,7 @@ TABLE_FRICTION = (0.3, 0.005, 0.0001)
 # (objects.CONTACT_SOLIMP), so a target held off by the table or a shelf bends the weld, not the
 # contact. Tracking in free motion barely changes (the target lead decides it).
 WELD_SOLREF = (0.02, 1.0)
+CCD_TOLERANCE = 1e-8
 WELD_SOLIMP = (0.3, 0.3, 0.001, 0.5, 2.0)
 
 ParamsSource = Mapping[str, Any] | Callable[[np.random.Generator], Mapping[str, Any]] | None
@@ -78,7 +79,11 @@ class Motion:
     tip's speed along that axis. Free motion needs a lead of about 0.05 s x speed (the target
     is held for a 30 ms chunk, and the weld lags ~20 ms), so 0.08 s leaves the cosine profile
     nearly untouched, while a blocked tip (speed ~0) is pulled by at most 4 mm: the weld's
-    force, and with it every contact's penetration, is bounded whatever the action.
+    force, and with it every contact's penetration, is bounded whatever the action. The tip's
+    speed counts only up to the path's planned speed along that axis over the chunk (and not at
+    all against it): a tip that fell behind at the start of a step otherwise let the bound grow
+    with its own catch-up speed and surged at up to 1.3 m/s where the profile asks 0.2-0.4,
+    striking objects at up to 1.39 m/s (PushEnv-A oracle, 40 episodes; 0.77 m/s with the cap).
     """
 
     timestep: float = 0.005
@@ -171,6 +176,10 @@ class TabletopTask(composer.Task, abc.ABC):
         self._arena = TableArena()
         self._arena.mjcf_model.option.timestep = motion.timestep
         self._arena.mjcf_model.option.integrator = "implicitfast"
+        # Our choice: at MuJoCo's default 1e-6 the convex collider now and then stopped on a wrong
+        # normal while a finger pad slid over a can's top, reporting (and pushing out) a 22 mm
+        # sideways penetration for one chunk between 2 mm vertical ones (tests/test_contacts.py).
+        self._arena.mjcf_model.option.ccd_tolerance = CCD_TOLERANCE
         self._robot = Sawyer(actuated_fingers=self.actuated_fingers)
         self._arena.attach(self._robot).pos = ROBOT_BASE
         self._arena.mjcf_model.equality.add(
@@ -439,15 +448,24 @@ class TabletopTask(composer.Task, abc.ABC):
     def before_chunk(self, d: mujoco.MjData, fraction: float) -> None:
         """Move the hand target to `fraction` of this step's path (cosine velocity profile), no
         farther ahead of the fingertip than `Motion.max_lead` plus `lead_time` x the tip's
-        velocity, per axis (see Motion: this bounds the force the weld presses anything with)."""
+        velocity, per axis, that velocity counted only up to the path's own over the chunk (see
+        Motion: this bounds the force the weld presses anything with, and keeps a tip that fell
+        behind its path from surging to catch up)."""
+        motion = self.motion
         s = 0.5 - 0.5 * math.cos(math.pi * fraction)
+        begin = fraction - motion.chunk / motion.substeps
+        fastest = (1.0 if begin < 0.5 <= fraction
+                   else max(math.sin(math.pi * begin), math.sin(math.pi * fraction)))
+        rate = 0.5 * math.pi * fastest / (motion.timestep * motion.substeps)
         tip = d.site_xpos[self._tip]
+        path = (self._target - self._start).tolist()
         lead = (self._start + s * (self._target - self._start) - tip).tolist()
         mujoco.mj_jacSite(self._m, d, self._jac, None, self._tip)
         velocity = (self._jac @ d.qvel).tolist()
-        base, per_speed = self.motion.max_lead, self.motion.lead_time
+        base, per_speed = motion.max_lead, motion.lead_time
         for k in range(3):              # scalar maths: a third of the numpy version's cost
-            v = velocity[k]
+            planned = rate * path[k]
+            v = min(max(velocity[k], min(planned, 0.0)), max(planned, 0.0))
             high = base + per_speed * v if v > 0.0 else base
             low = -base + per_speed * v if v < 0.0 else -base
             lead[k] = min(max(lead[k], low), high)

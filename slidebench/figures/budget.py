@@ -276,7 +276,7 @@ def profile_text(choice: Choice, source: str) -> str:
             "# (paper/spotcheck/lab-scale.json has the evidence).\n"
             f"budget: {{{budget}}}\n"
             "method:\n"
-            "  stage: {replay_capacity: 1000000, warmup: 1000}\n"
+            "  stage: {replay_capacity: 1000000, warmup: 5000}\n"
             "compile: true\n")
 
 

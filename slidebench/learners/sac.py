@@ -226,6 +226,14 @@ class SACLearner:
         skills = None if skill is None else np.asarray([skill])
         return self.act_batch(np.asarray(obs_flat)[None], skills, deterministic, rng)[0]
 
+    def random_action(self, rng: np.random.Generator) -> np.ndarray:
+        """An action uniform over the action bounds (SAC's warmup exploration), drawn from `rng`."""
+        action = torch.as_tensor(rng.uniform(-1.0, 1.0, self.act_dim), dtype=torch.float32)
+        if self._bounds is not None:
+            low, high = (b.cpu() for b in self._bounds)
+            action = low + (action + 1.0) * 0.5 * (high - low)
+        return action.numpy()
+
     def act_batch(
         self, obs_flat: np.ndarray, skills: Sequence[int] | np.ndarray | None,
         deterministic: bool, rng: np.random.Generator | None = None,

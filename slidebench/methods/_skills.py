@@ -169,6 +169,8 @@ class SkillMethod:
         self._phase = phase
         if phase == "target":
             return self.hierarchy.act(obs, explore)
+        if explore and self.pretrainer is not None and self.pretrainer.acts_randomly:
+            return self.skills.random_action(self.rng)
         return self.skills.act(obs, self.z, deterministic=not explore)
 
     def current_skill(self) -> int | None:

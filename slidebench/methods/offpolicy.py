@@ -79,6 +79,12 @@ class OffPolicyTrainer:
         """Whether the warmup is over (updates are due from this step on)."""
         return self.steps >= self.stage.warmup
 
+    @property
+    def acts_randomly(self) -> bool:
+        """Whether this step's action should be uniform at random (`stage.uniform_warmup`, during
+        the warmup); only owners that train their SAC from scratch ask."""
+        return self.stage.uniform_warmup and not self.ready
+
     def store(self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray,
               terminated: bool, **extra: Any) -> None:
         self.replay.add(obs, action, reward, next_obs, terminated, **extra)

@@ -54,6 +54,8 @@ class FlatSAC:
         return None
 
     def act(self, obs: np.ndarray, phase: Phase, explore: bool) -> np.ndarray:
+        if explore and self.trainer.acts_randomly:
+            return self.agent.random_action(self.rng)
         return self.agent.act(obs, None, deterministic=not explore)
 
     def current_skill(self) -> int | None:

@@ -34,8 +34,17 @@ class StageConfig:
     replay_capacity: int = 1_000_000
     """Transitions kept per replay buffer; our choice: the paper's 500k/800k runs fit entirely."""
     warmup: int = 1_000
-    """Steps before the first gradient update (actions are still taken by the policy); our choice,
-    SAC's usual random-exploration start scaled to 20-step episodes."""
+    """Steps before the first gradient update; the scale profiles set it (paper: 5,000, CleanRL's
+    `learning_starts` for SAC)."""
+    uniform_warmup: bool = True
+    """A SAC learner trained from scratch (the flat SAC baseline, every pre-training's skills)
+    acts uniformly at random over the action bounds until its warmup ends, as SAC's reference
+    implementations do (softlearning's initial exploration policy, CleanRL, SB3). False: its own
+    freshly initialised policy acts, whose targets stay within ~3 cm of the workspace's centre
+    (measured on PushEnv-A with the old 0.25 m workspace top: 2.5 % of such episodes touched an
+    object, 12.5 % of uniform ones). The target stage's hierarchy always acts through its
+    skills: pre-trained skills are what it tests, and HRL's randomly initialised skills are its
+    exploration (paper, "Baselines")."""
     updates_per_step: int = 1
     """Gradient updates per environment step (Algorithm 1: one update per step)."""
     finetune_skills: bool = True
