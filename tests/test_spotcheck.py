@@ -51,3 +51,16 @@ def test_unfinished_runs_are_listed_but_not_compared(tmp_path: Path) -> None:
     text = spotcheck.section(_tree(tmp_path, finals, state="running"), ORACLE)
     assert "| sac | PushEnv-A | target stage | running | 30 | 200 | 2.0 |" in text
     assert "SLIDE ≥ the baselines on PushEnv-A: not run yet" in text
+
+
+def test_superseded_spot_checks_are_listed_but_not_held_to_the_claims(tmp_path: Path) -> None:
+    finals = {("slide", "PushEnv-A"): 1.2, ("sac", "PushEnv-A"): 0.4}
+    old = _tree(tmp_path / "legacy", finals)
+    current = tmp_path / "paper" / "spotcheck"
+    text = spotcheck.section(current, ORACLE, superseded=[old])
+    assert text.startswith("No spot-check run at the current code yet")
+    assert f"### Superseded: `{old.as_posix()}`" in text
+    assert "| slide | PushEnv-A | target stage | complete | 30 | 200 | 2.0 |" in text
+    assert "claims against this one seed" not in text
+    assert spotcheck.superseded_folders(old.parent) == [old]
+    assert spotcheck.section(current, ORACLE, superseded=[tmp_path / "none"]) == ""

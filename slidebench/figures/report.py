@@ -10,6 +10,7 @@ words. What each claim's verdict is, and the thresholds and rules that decide it
 
 from __future__ import annotations
 
+import argparse
 from collections.abc import Mapping, Sequence
 from importlib import metadata
 from pathlib import Path
@@ -302,17 +303,24 @@ def build(frame: pd.DataFrame, oracle: pd.DataFrame, root: str | Path, *,
 def main(argv: list[str] | None = None) -> int:
     """`python -m slidebench.figures report`: write paper/REPORT.md."""
     from slidebench.figures import spotcheck  # its section only here: `spotcheck` is also an argument above
-    args = parse("report", __doc__.splitlines()[0], argv, lambda p: p.add_argument(
-        "--spotcheck", type=Path, default=spotcheck.FOLDER,
-        help="the paper-budget spot check's sweep folder, reported in its own section when it "
-             f"holds runs (default: {spotcheck.FOLDER}/)"))
+
+    def options(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--spotcheck", type=Path, default=spotcheck.FOLDER,
+                       help="the paper-budget spot check's sweep folder, reported in its own "
+                            f"section when it holds runs (default: {spotcheck.FOLDER}/)")
+        p.add_argument("--superseded", type=Path, default=spotcheck.SUPERSEDED,
+                       help="where spot checks of earlier code lie (<folder>/spotcheck*), listed "
+                            f"after the current one (default: {spotcheck.SUPERSEDED}/)")
+
+    args = parse("report", __doc__.splitlines()[0], argv, options)
     frame = data.load_results(args.results)
     oracle = data.require_oracle(args.results)
     text = build(frame, oracle, args.results, sweeps_dir=args.sweeps,
                  allow_missing=args.allow_missing,
                  spotcheck=spotcheck.section(args.spotcheck, spotcheck.oracle_returns(oracle), [
                      p.relative_to(args.out).as_posix() for ext in ("png", "gif")
-                     for p in sorted((args.out / "spotcheck").glob(f"*.{ext}"))]))
+                     for p in sorted((args.out / "spotcheck").glob(f"*.{ext}"))],
+                     spotcheck.superseded_folders(args.superseded)))
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "REPORT.md"
     path.write_text(text)

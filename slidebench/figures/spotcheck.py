@@ -22,6 +22,7 @@ from slidebench.figures import pretraining, stats
 from slidebench.figures.claims import COMPETITIVE_GAP  # claim 2's rule, with one seed
 
 FOLDER = Path("results/paper/spotcheck")
+SUPERSEDED = Path("results/paper-legacy")   # spot checks of earlier code, kept as evidence
 MULTI_MODE, SINGLE_MODE = "PushEnv-A", "PushEnv-B"
 BASELINES = ("sac", "hrl", "uniform")
 
@@ -163,9 +164,28 @@ def claim_lines(table: pd.DataFrame, oracle: Mapping[str, float]) -> list[str]:
 
 
 def section(folder: Path = FOLDER, oracle: Mapping[str, float] | None = None,
-            images: Sequence[str] = ()) -> str:
-    """The "Paper-budget spot check" section's markdown ('' when the folder holds no run);
-    `images`: its figures, as paths relative to the report."""
+            images: Sequence[str] = (), superseded: Sequence[Path] = ()) -> str:
+    """The "Paper-budget spot check" section's markdown ('' when neither `folder` nor a
+    `superseded` folder holds a run); `images`: its figures, as paths relative to the report.
+    Superseded folders hold spot checks made with earlier code: listed with what their
+    pre-trainings learned, never held against the claims."""
+    current = _runs(folder, oracle or {}, claims=True)
+    old = [(f, text) for f in superseded if (text := _runs(f, {}, claims=False))]
+    if not current and not old:
+        return ""
+    out = [current or ("No spot-check run at the current code yet (`python -m slidebench.sweep "
+                       f"sweeps/spotcheck.yaml`, results in `{folder.as_posix()}`).")]
+    out += [f"![{Path(image).stem}]({image})" for image in images]
+    for f, text in old:
+        out += ["", f"### Superseded: `{f.as_posix()}`", "",
+                "Made with earlier code, whose defects the README's \"Paper-budget spot check\" "
+                "names; not compared with the paper's claims.", "", text]
+    return "\n".join(out)
+
+
+def _runs(folder: Path, oracle: Mapping[str, float], claims: bool) -> str:
+    """One spot-check folder's runs, what its pre-trainings learned and (with `claims`) the
+    paper's claims against them; '' when it holds no run."""
     table = run_table(folder)
     if table.empty:
         return ""
@@ -184,10 +204,15 @@ def section(folder: Path = FOLDER, oracle: Mapping[str, float] | None = None,
         except pretraining.NotAPretrainingRun:
             continue
         out += pretraining_lines(pretraining.summary(run, dists, source), row["task"]) + [""]
-    out += ["The paper's target-task claims against this one seed:", "",
-            *claim_lines(table, oracle or {}), ""]
-    out += [f"![{Path(image).stem}]({image})" for image in images]
+    if claims:
+        out += ["The paper's target-task claims against this one seed:", "",
+                *claim_lines(table, oracle), ""]
     return "\n".join(out)
+
+
+def superseded_folders(root: Path = SUPERSEDED) -> list[Path]:
+    """The spot checks made with earlier code (`<root>/spotcheck*`), oldest name first."""
+    return sorted(p for p in root.glob("spotcheck*") if p.is_dir()) if root.is_dir() else []
 
 
 def oracle_returns(table: pd.DataFrame | None) -> dict[str, float]:
