@@ -9,6 +9,7 @@ PYTHONPATH for them and its name is in each job's `imports`.
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import signal
@@ -388,26 +389,32 @@ def test_changed_config_is_refused_not_mixed(tmp_path: Path, capsys: pytest.Capt
     assert "different config: budget.eval_episodes: 1 on disk, 2 now" in text
 
 
-def _sweep_process(path: Path, out: Path, launcher: str, log: Path) -> subprocess.Popen:
-    """The sweep CLI in a process of its own, with the example methods registered."""
+def _sweep_process(path: Path, out: Path, launcher: str, log: Path,
+                   ignore_sigint: bool = False) -> subprocess.Popen:
+    """The sweep CLI in a process of its own, with the example methods registered; with
+    `ignore_sigint`, started as `nohup ... &` from a script starts it (SIGINT ignored)."""
     code = ("import sys, test_sweep; from slidebench.sweep.__main__ import main; "
             "sys.exit(main(sys.argv[1:]))")
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")])}
     with open(log, "w") as f:   # a file, not a pipe: jobs outliving a killed sweep may inherit it
         return subprocess.Popen([sys.executable, "-c", code, str(path), f"results_dir={out}",
-                                 f"launcher={launcher}"], env=env, stdout=f, stderr=subprocess.STDOUT)
+                                 f"launcher={launcher}"], env=env, stdout=f, stderr=subprocess.STDOUT,
+                                preexec_fn=(lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+                                if ignore_sigint else None)
 
 
-def _kill_midway(proc: subprocess.Popen, root: Path, complete: int, log: Path, timeout: float = 120) -> None:
-    """kill -9 the sweep once `complete` runs are done and another has a checkpoint but is not."""
+def _kill_midway(proc: subprocess.Popen, root: Path, complete: int, log: Path, timeout: float = 120,
+                 sig: signal.Signals = signal.SIGKILL) -> None:
+    """kill -9 (or `sig`) the sweep once `complete` runs are done and another has a checkpoint
+    but is not."""
     deadline = time.time() + timeout
     while time.time() < deadline:
         states = [(results.status(p), (p / "checkpoint.pt").is_file()) for _, p in results.run_dirs(root)]
         done = sum(s == "complete" for s, _ in states)
         partial = any(s != "complete" and ckpt for s, ckpt in states)
         if done >= complete and partial:
-            proc.send_signal(signal.SIGKILL)
-            proc.wait()
+            proc.send_signal(sig)
+            proc.wait(timeout=60)
             return
         assert proc.poll() is None, f"the sweep ended before it could be killed:\n{log.read_text()}"
         time.sleep(0.01)
@@ -439,6 +446,37 @@ def test_kill_9_then_rerun_matches_an_uninterrupted_sweep(tmp_path: Path, launch
     assert set(frame.status) == {"complete"}
     if launcher == "local":
         assert len(list((out / "smoke" / "mini" / ".submitit").glob("*/*_log.out"))) >= 3
+
+
+@pytest.mark.slow
+def test_kill_stops_a_background_sweep_and_its_jobs(tmp_path: Path) -> None:
+    """A sweep started with SIGINT ignored (`nohup ... &` from a script) still stops on a plain
+    `kill`, cancelling its local jobs; the same command then resumes them."""
+    path = write_sweep(tmp_path, methods=["example-skills"], tasks=["PushEnv-A", "PushEnv-B"],
+                       overrides=LONGER, defaults={"scale": "smoke", "local": {"max_parallel": 1}})
+    out, log = tmp_path / "out", tmp_path / "sweep.log"
+    proc = _sweep_process(path, out, "local", log, ignore_sigint=True)
+    _kill_midway(proc, out / "smoke", complete=1, log=log, sig=signal.SIGTERM)
+    assert proc.returncode == 130, log.read_text()
+    runs = [p for _, p in results.run_dirs(out / "smoke") if results.status(p) != "complete"]
+    assert runs
+    deadline = time.time() + 30
+    for run_dir in runs:          # the cancelled job no longer holds its run directory
+        fd = os.open(run_dir / ".lock", os.O_RDWR | os.O_CREAT)
+        try:
+            while True:
+                try:
+                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    break
+                except BlockingIOError:
+                    assert time.time() < deadline, f"{run_dir}: its job still runs"
+                    time.sleep(0.1)
+        finally:
+            os.close(fd)
+    assert "cancelled 1 running jobs" in log.read_text()
+    again = _sweep_process(path, out, "local", log)
+    assert again.wait(timeout=300) == 0, log.read_text()
+    assert set(results.load(out / "smoke").status) == {"complete"}
 
 
 def test_a_run_held_by_another_process_is_waited_for(tmp_path: Path,

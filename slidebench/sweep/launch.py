@@ -17,9 +17,12 @@ import importlib
 import json
 import os
 import shutil
+import signal
 import sys
+import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
@@ -285,6 +288,31 @@ def _submit(executor: submitit.Executor, ready: Sequence[TrackedRun], array: boo
         task.job, task.state = job, "running"
 
 
+@contextmanager
+def _interruptible() -> Iterator[None]:
+    """Ctrl-C and a plain `kill` both stop the sweep and cancel its running jobs.
+
+    A process started in the background by a script (`nohup ... &`) ignores SIGINT, and its
+    children inherit that: neither Ctrl-C's signal nor submitit's cancel (SIGINT to each local
+    job) reached anything. With a handler installed here the children start with the default
+    disposition again, and SIGTERM to the sweep becomes the same interrupt.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(_signum: int, _frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    previous = (signal.signal(signal.SIGINT, signal.default_int_handler),
+                signal.signal(signal.SIGTERM, interrupt))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous[0])
+        signal.signal(signal.SIGTERM, previous[1])
+
+
 def execute(sweep: Sweep, plan: list[PlannedRun], stream: TextIO | None = None,
             poll_s: float | None = None) -> list[TrackedRun]:
     """Run every job of the plan that is not complete yet; returns the tasks with their outcome.
@@ -314,7 +342,7 @@ def execute(sweep: Sweep, plan: list[PlannedRun], stream: TextIO | None = None,
         say(f"[sweep] {attached} jobs are being run by another process (an earlier sweep's job): "
             "waiting for them")
     try:
-        with Status(tasks, stream) as status:
+        with _interruptible(), Status(tasks, stream) as status:
             while True:
                 _poll(tasks, status, debug)
                 busy = sum(t.state in ("running", "attached") for t in tasks)
