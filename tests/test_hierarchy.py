@@ -20,29 +20,30 @@ from slidebench.envs.registry import make_env
 from slidebench.learners.dqn import DQNConfig
 from slidebench.methods.schema import StageConfig
 
-pytestmark = pytest.mark.slow      # a 10k-step target stage (~2 min)
+pytestmark = pytest.mark.slow      # three 10k-step target stages (~2 min each)
 ORACLE = Path(__file__).resolve().parents[1] / "results" / "oracle.csv"
+SEEDS = (0, 1, 2)   # one seed's outcome varies by a quarter of the oracle: 0.67 / 0.78 / 0.95
 
 
 @pytest.fixture(scope="module")
-def push_a() -> tuple[list[tuple[int, float]], list[dict[str, float]]]:
+def push_a() -> list[tuple[list[tuple[int, float]], list[dict[str, float]]]]:
     """10k target-stage steps on PushEnv-A over the three scripted pushes (greedy evaluation of
-    30 episodes before and after)."""
-    return run_hierarchy("PushEnv-A", DQNConfig(), StageConfig(replay_capacity=20_000, warmup=500,
-                                                               finetune_skills=False),
-                         steps=10_000, eval_every=10_000, eval_episodes=30)
+    30 episodes before and after), one run per seed."""
+    return [run_hierarchy("PushEnv-A", DQNConfig(),
+                          StageConfig(replay_capacity=20_000, warmup=500, finetune_skills=False),
+                          steps=10_000, eval_every=10_000, eval_episodes=30, seed=seed)
+            for seed in SEEDS]
 
 
 def test_hierarchy_over_scripted_skills_reaches_most_of_the_oracle(push_a) -> None:
-    curve, _ = push_a
     oracle = pd.read_csv(ORACLE).set_index("task").loc["PushEnv-A", "oracle_return"]
-    (_, before), (_, after) = curve
+    before, after = (np.mean([curve[k][1] for curve, _ in push_a]) for k in (0, 1))
     assert after >= 0.7 * oracle
     assert after - before >= 0.25 * oracle            # learned, not a lucky initial choice
 
 
 def test_high_level_q_stays_within_what_the_task_can_pay(push_a) -> None:
-    _, metrics = push_a
+    metrics = [m for _, run in push_a for m in run]
     env = make_env("PushEnv-A", seed=0)
     env.reset()
     bound = env.task.return_bound()

@@ -310,7 +310,7 @@ def test_actions_stay_within_the_envs_bounds(run_config, method: str) -> None:
     every dimension's range, the finger's included (unmapped [-1, 1] actions would send "fully
     open" for all of its lower half)."""
     # uniform warmup actions would span the range whatever the policy's mapping: policy only
-    cfg = run_config("task=TidyEnv-B", *tiny(run_config, method), "method.stage.uniform_warmup=false")
+    cfg = run_config("task=TidyEnv-B", *tiny(run_config, method), "++method.stage.uniform_warmup=false")
     actions: list[np.ndarray] = []
 
     class Watch:
