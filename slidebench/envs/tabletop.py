@@ -53,8 +53,11 @@ TABLE_FRICTION = (0.3, 0.005, 0.0001)
 # (objects.CONTACT_SOLIMP), so a target held off by the table or a shelf bends the weld, not the
 # contact. Tracking in free motion barely changes (the target lead decides it).
 WELD_SOLREF = (0.02, 1.0)
-CCD_TOLERANCE = 1e-8
 WELD_SOLIMP = (0.3, 0.3, 0.001, 0.5, 2.0)
+# The convex collider's tolerance (our choice; MuJoCo's default 1e-6): at 1e-6 it now and then
+# stopped on a wrong normal while a finger pad slid over a can's top, reporting (and pushing out) a
+# 22 mm sideways penetration for one chunk between 2 mm vertical ones (tests/test_contacts.py).
+CCD_TOLERANCE = 1e-8
 
 ParamsSource = Mapping[str, Any] | Callable[[np.random.Generator], Mapping[str, Any]] | None
 
@@ -176,9 +179,6 @@ class TabletopTask(composer.Task, abc.ABC):
         self._arena = TableArena()
         self._arena.mjcf_model.option.timestep = motion.timestep
         self._arena.mjcf_model.option.integrator = "implicitfast"
-        # Our choice: at MuJoCo's default 1e-6 the convex collider now and then stopped on a wrong
-        # normal while a finger pad slid over a can's top, reporting (and pushing out) a 22 mm
-        # sideways penetration for one chunk between 2 mm vertical ones (tests/test_contacts.py).
         self._arena.mjcf_model.option.ccd_tolerance = CCD_TOLERANCE
         self._robot = Sawyer(actuated_fingers=self.actuated_fingers)
         self._arena.attach(self._robot).pos = ROBOT_BASE
@@ -458,8 +458,9 @@ class TabletopTask(composer.Task, abc.ABC):
                    else max(math.sin(math.pi * begin), math.sin(math.pi * fraction)))
         rate = 0.5 * math.pi * fastest / (motion.timestep * motion.substeps)
         tip = d.site_xpos[self._tip]
-        path = (self._target - self._start).tolist()
-        lead = (self._start + s * (self._target - self._start) - tip).tolist()
+        delta = self._target - self._start
+        path = delta.tolist()
+        lead = (self._start + s * delta - tip).tolist()
         mujoco.mj_jacSite(self._m, d, self._jac, None, self._tip)
         velocity = (self._jac @ d.qvel).tolist()
         base, per_speed = motion.max_lead, motion.lead_time

@@ -228,11 +228,9 @@ class SACLearner:
 
     def random_action(self, rng: np.random.Generator) -> np.ndarray:
         """An action uniform over the action bounds (SAC's warmup exploration), drawn from `rng`."""
-        action = torch.as_tensor(rng.uniform(-1.0, 1.0, self.act_dim), dtype=torch.float32)
-        if self._bounds is not None:
-            low, high = (b.cpu() for b in self._bounds)
-            action = low + (action + 1.0) * 0.5 * (high - low)
-        return action.numpy()
+        action = torch.as_tensor(rng.uniform(-1.0, 1.0, self.act_dim), dtype=torch.float32,
+                                 device=self.device)
+        return self._to_bounds(action).cpu().numpy()
 
     def act_batch(
         self, obs_flat: np.ndarray, skills: Sequence[int] | np.ndarray | None,
@@ -250,10 +248,14 @@ class SACLearner:
             noise = torch.as_tensor(rng.standard_normal(shape), dtype=torch.float32,
                                     device=self.device)
         action = self._act_fn(self._theta[:self._actor.size], obs, skill, noise)
-        if self._bounds is not None:
-            low, high = self._bounds
-            action = low + (action + 1.0) * 0.5 * (high - low)
-        return action.cpu().numpy()
+        return self._to_bounds(action).cpu().numpy()
+
+    def _to_bounds(self, action: Tensor) -> Tensor:
+        """Policy actions in [-1, 1] mapped affinely onto the env's action bounds."""
+        if self._bounds is None:
+            return action
+        low, high = self._bounds
+        return low + (action + 1.0) * 0.5 * (high - low)
 
     def _act(self, actor_theta: Tensor, obs: Tensor, skill: Tensor | None, noise: Tensor
              ) -> Tensor:
