@@ -72,8 +72,13 @@ def test_a_slide_run_gets_its_figure_and_a_consistent_summary(tmp_path: Path, ru
         for name, max_p in skill["max_p"].items():
             assert 1 / len(SPACE[name].choices) - 1e-6 <= max_p <= 1
     # the generator read back is the one the run logged: its mean H(w|z) one step on
-    last = [json.loads(line) for line in (path / "metrics.jsonl").read_text().splitlines()][-1]
-    assert summary["entropy"]["mean"] == pytest.approx(last["generator/entropy"], abs=1e-2)
+    rows = [json.loads(line) for line in (path / "metrics.jsonl").read_text().splitlines()]
+    assert summary["entropy"]["mean"] == pytest.approx(rows[-1]["generator/entropy"], abs=1e-2)
+    # the share of episodes that earned any reward, over the first and the last 10% of them
+    paid = [abs(r["return"]) > pretraining.REWARDED for r in rows if r["phase"] == "pretrain"]
+    k = max(1, len(paid) // 10)
+    assert summary["rewarded_share"] == {"first": pytest.approx(np.mean(paid[:k])),
+                                         "last": pytest.approx(np.mean(paid[-k:]))}
 
     dists, _ = pretraining.load_generator(pretraining.read_run(path))
     for probs in dists.probs.values():
@@ -149,6 +154,7 @@ def test_metrics_drop_a_cut_off_last_line_and_bin_by_one_percent(tmp_path: Path)
     assert len(frame) == 200 and set(frame["phase"]) == {"pretrain"}
     trend = pretraining.binned(frame)                 # 4000 iterations: bins of 40, two rows each
     assert len(trend) == 101 and trend["return"].iloc[1] == pytest.approx(1.5)
+    assert trend["rewarded"].iloc[0] == 0 and (trend["rewarded"].iloc[1:] == 1).all()
     assert trend["skill/alpha"].isna().sum() == 50      # NaN only where nothing was logged
 
 

@@ -60,7 +60,11 @@ GROUPS = {"object categories": ("_category",),
 # one value has p >= 0.9, or its std is at most half the uniform's.
 CONCENTRATED_P = 0.9
 CONCENTRATED_STD = 0.5
-COLUMNS = 6                        # panels per row below the trends
+COLUMNS = 6                        # panels per row, the trends' row included
+# An episode counts as rewarded when |return| exceeds this (our threshold): one whose objects were
+# left alone returns 0 up to float round-off (at most 1e-16 on the PushEnv spot check's 9k
+# episodes), while the smallest pushes logged there pay ~1e-5.
+REWARDED = 1e-6
 
 
 class NotAPretrainingRun(ValueError):
@@ -94,7 +98,9 @@ def read_metrics(path: Path) -> pd.DataFrame:
     frame = pd.DataFrame(rows)
     if frame.empty or "phase" not in frame:
         return pd.DataFrame({"iteration": pd.Series(dtype=float)})
-    return frame[frame["phase"] == "pretrain"].reset_index(drop=True)
+    frame = frame[frame["phase"] == "pretrain"].reset_index(drop=True)
+    frame["rewarded"] = (frame["return"].abs() > REWARDED).astype(float)
+    return frame
 
 
 def read_run(path: Path) -> PretrainingRun:
@@ -248,8 +254,13 @@ def episode_lengths(metrics: pd.DataFrame, fraction: float = 0.1) -> dict[str, f
     iterations is that episode's length; under the horizon means episodes ended early (a table
     collision terminates one)."""
     lengths = metrics["iteration"].diff().fillna(metrics["iteration"].iloc[0]).to_numpy()
-    k = max(1, int(len(lengths) * fraction))
-    return {"first": float(lengths[:k].mean()), "last": float(lengths[-k:].mean())}
+    return first_and_last(lengths, fraction)
+
+
+def first_and_last(values: np.ndarray, fraction: float) -> dict[str, float]:
+    """Means of `values` (one per episode, in order) over the first and the last `fraction`."""
+    k = max(1, int(len(values) * fraction))
+    return {"first": float(values[:k].mean()), "last": float(values[-k:].mean())}
 
 
 def sac_health(metrics: pd.DataFrame) -> dict[str, float]:
@@ -292,6 +303,7 @@ def summary(run: PretrainingRun, dists: SkillDistributions, source: str) -> dict
     groups = {g: [p.name for p in space.parameters if group_of(p.name) == g] for g in GROUPS}
     return {
         "episode_length": episode_lengths(run.metrics),
+        "rewarded_share": first_and_last(run.metrics["rewarded"].to_numpy(), 0.1),
         "skill_sac": sac_health(run.metrics),
         "run_dir": str(run.path), "family": run.family, "method": run.method,
         "generator": run.generator, "source": source, "n_skills": run.n_skills,
@@ -333,7 +345,8 @@ def plot_lines(ax: Axes, trend: pd.DataFrame, columns: dict[str, str]) -> bool:
 
 
 def draw_trends(axes: Sequence[Axes], run: PretrainingRun, space: TaskSpace) -> None:
-    """The top row: generator entropy, generator α, SAC α, discriminator accuracy, return."""
+    """The top row: generator entropy, generator α, SAC α, discriminator accuracy, return and
+    the share of rewarded episodes."""
     trend = binned(run.metrics)
     ax = axes[0]
     if plot_lines(ax, trend, {"generator/entropy": "mean over skills"}):
@@ -364,6 +377,10 @@ def draw_trends(axes: Sequence[Axes], run: PretrainingRun, space: TaskSpace) -> 
 
     plot_lines(axes[4], trend, {"return": "return"})
     label_axes(axes[4], "return in the generated task (feasibility)", "episode return")
+
+    plot_lines(axes[5], trend, {"rewarded": "return ≠ 0"})
+    axes[5].set_ylim(0, 1)
+    label_axes(axes[5], "episodes that earned any reward", "share of episodes")
 
 
 def draw_categorical(ax: Axes, dists: SkillDistributions, name: str, colorbar: bool) -> None:
@@ -417,7 +434,7 @@ def draw(run: PretrainingRun, dists: SkillDistributions, source: str) -> Figure:
     heights = [3.2, 3.6 if categorical else 0.01, 2.6 * strip_rows if continuous else 0.01]
     fig = Figure(figsize=(3.6 * COLUMNS, sum(heights) + 0.8), layout="constrained")
     top, middle, bottom = fig.subfigures(3, 1, squeeze=False, height_ratios=heights)[:, 0]
-    draw_trends(panel_row(top, 5, ncols=5), run, space)
+    draw_trends(panel_row(top, 6), run, space)
     for i, (ax, name) in enumerate(zip(panel_row(middle, len(categorical)), categorical,
                                        strict=True)):
         draw_categorical(ax, dists, name, colorbar=i == len(categorical) - 1)
