@@ -91,6 +91,7 @@ class Transition:
     reward: float
     next_obs: np.ndarray
     terminated: bool      # discount 0 (table collision); a 20-step truncation is not terminal
+    truncated: bool = False   # the episode's time limit ended it here
 
 
 @dataclass(frozen=True)

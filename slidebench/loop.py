@@ -96,9 +96,11 @@ def run_episode(env: TabletopEnvironment, method: Method, layout: ObsLayout,
         actions.append(np.asarray(action, np.float32))
         rewards.append(float(timestep.reward))
         if learn:
+            ended = timestep.discount == 0.0
             metrics = method.observe(Transition(obs[-2], actions[-1], rewards[-1], obs[-1],
-                                                terminated=timestep.discount == 0.0), phase) \
-                or metrics
+                                                terminated=ended,
+                                                truncated=timestep.last() and not ended),
+                                     phase) or metrics
     episode = Episode(np.stack(obs), np.stack(actions), np.asarray(rewards, np.float32),
                       dict(env.task.params), terminated=bool(timestep.discount == 0.0))
     for observer in observers:

@@ -26,7 +26,8 @@ import torch
 
 import slidebench.loop as loop_module
 from slidebench import methods
-from slidebench.core import ObsLayout
+from slidebench.core import ObsLayout, Transition
+from slidebench.learners.buffer import ReplayBuffer
 from slidebench.methods.dads import (
     DadsReward,
     RunningMoments,
@@ -38,7 +39,15 @@ from slidebench.methods.dads import (
     state_delta,
 )
 from slidebench.methods.diayn import DiaynReward, StateDiscriminatorConfig, diayn_reward
-from slidebench.methods.schema import Contract, MethodConfig, config_of, configure, contract_of
+from slidebench.methods.offpolicy import OffPolicyTrainer
+from slidebench.methods.schema import (
+    Contract,
+    MethodConfig,
+    StageConfig,
+    config_of,
+    configure,
+    contract_of,
+)
 from slidebench.methods.slide import Slide
 from slidebench.methods.uniform import Uniform
 from slidebench.run import run
@@ -421,3 +430,21 @@ def test_slide_heldout_accuracy_rises_when_tau_tells_z(run_config) -> None:
     history = _feed(method, 300, tau_tells_z=True)
     assert history[-1]["discriminator/heldout_accuracy"] > 0.9
     assert history[-1]["discriminator/heldout_log_q"] > math.log(0.5)
+
+
+@pytest.mark.parametrize("time_limit", ["bootstrap", "terminal"])
+def test_the_time_limit_bootstraps_unless_the_stage_makes_it_terminal(time_limit: str) -> None:
+    """A collision always ends the learners' targets; the 20-step time limit only where
+    `method.stage.time_limit` is "terminal" (the replay stores discount 0 for an end)."""
+    replay = ReplayBuffer(8, 2, 1)
+    trainer = OffPolicyTrainer(None, replay, StageConfig(warmup=10**9, time_limit=time_limit),
+                               np.random.default_rng(0), "x/")
+    obs, action = np.zeros(2, np.float32), np.zeros(1, np.float32)
+    for terminated, truncated in ((False, False), (False, True), (True, False)):
+        trainer.observe(Transition(obs, action, 0.0, obs, terminated, truncated), None)
+    discounts = replay.sample(4000, np.random.default_rng(0))["discount"]
+    assert sorted(set(discounts.tolist())) == [0.0, 1.0]
+    ends = 1 if time_limit == "bootstrap" else 2          # of the three stored transitions
+    assert float(1 - discounts.mean()) == pytest.approx(ends / 3, abs=0.05)
+    assert trainer.ends(Transition(obs, action, 0.0, obs, False, True)) == (
+        time_limit == "terminal")

@@ -46,11 +46,11 @@ class SkillHierarchy:
 
     def observe(self, t: Transition) -> dict[str, float]:
         self.high_trainer.store(t.obs, np.array([self.choice], np.float32), t.reward, t.next_obs,
-                                t.terminated)
+                                self.high_trainer.ends(t))
         finetune = self.stage.finetune_skills
         if finetune:
-            self.skill_trainer.store(t.obs, t.action, t.reward, t.next_obs, t.terminated,
-                                     skill=self.choice)
+            self.skill_trainer.store(t.obs, t.action, t.reward, t.next_obs,
+                                     self.skill_trainer.ends(t), skill=self.choice)
         metrics: dict[str, float] = {}
         if not self.high_trainer.ready:
             return metrics

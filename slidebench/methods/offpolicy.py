@@ -85,6 +85,11 @@ class OffPolicyTrainer:
         the warmup); only owners that train their SAC from scratch ask."""
         return self.stage.uniform_warmup and not self.ready
 
+    def ends(self, t: Transition) -> bool:
+        """Whether `t` is a terminal transition to this trainer's targets: a real end (a table
+        collision), or the time limit where `stage.time_limit` is "terminal"."""
+        return t.terminated or (t.truncated and self.stage.time_limit == "terminal")
+
     def store(self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray,
               terminated: bool, **extra: Any) -> None:
         self.replay.add(obs, action, reward, next_obs, terminated, **extra)
@@ -101,7 +106,7 @@ class OffPolicyTrainer:
 
     def observe(self, t: Transition, skill: int | None) -> dict[str, float]:
         """Store one transition and, past the warmup, update; returns the last update's metrics."""
-        self.store(t.obs, t.action, t.reward, t.next_obs, t.terminated,
+        self.store(t.obs, t.action, t.reward, t.next_obs, self.ends(t),
                    **({} if skill is None else {"skill": skill}))
         metrics: dict[str, float] = {}
         if self.ready:

@@ -20,7 +20,7 @@ import dataclasses
 import typing
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, TypeVar
+from typing import Any, Literal, TypeVar
 
 from slidebench.config import build
 
@@ -47,6 +47,13 @@ class StageConfig:
     exploration (paper, "Baselines")."""
     updates_per_step: int = 1
     """Gradient updates per environment step (Algorithm 1: one update per step)."""
+    time_limit: Literal["bootstrap", "terminal"] = "bootstrap"
+    """What the 20-step time limit is to the learners' targets: "bootstrap" (default; partial-
+    episode bootstrapping, Pardo et al. 2018, "Time Limits in Reinforcement Learning": the
+    observations carry no time, so the limit is not part of the state and values are those of
+    the endless task) or "terminal" (the last step's target stops there, as in implementations
+    that treat a time-out as an end; the values are then of a horizon the observation cannot
+    see). A probe of SAC's decline on PushEnv-A (README, "Paper-budget spot check")."""
     finetune_skills: bool = True
     """Finetune the skill policies on the target reward (paper, "Background"); off: frozen skills."""
 
