@@ -164,19 +164,27 @@ def spotcheck_pretrainings() -> list[str]:
     return sorted(p.parent.as_posix() for p in SPOTCHECK.glob("slide/*/*/seed*/skills.pt"))
 
 
+def spotcheck_has_evaluations() -> bool:
+    """Whether any committed spot-check run has evaluated (a target run: its curves are drawn)."""
+    return any(len(p.read_text().splitlines()) > 1 for p in SPOTCHECK.glob("*/*/*/seed*/eval.csv"))
+
+
 @shared_session
 def figures(session: nox.Session) -> None:
     """Redraw every figure, the statistics and paper/REPORT.md from the committed results
     (results/mini-legacy: runs of an older code version, see README; `-- --results results/mini`
     for a fresh laptop-scale reproduction's), and the paper-budget spot check's figures from
-    results/paper/spotcheck: each pre-training's figure, Fig. 5 from their last recordings, and
-    the scale=lab choice once every spot-check run is complete."""
+    results/paper/spotcheck: each pre-training's figure, Fig. 5 from their last recordings, the
+    target runs' curves against the oracle, and the scale=lab choice once every spot-check run is
+    complete."""
     install(session)
     runs = spotcheck_pretrainings()
     if runs:
         shared_run(session, *FIGURES, "pretraining", *runs, "--out", SPOTCHECK_OUT)
         shared_run(session, *FIGURES, "fig5", *runs, "--out", SPOTCHECK_OUT)
         shared_run(session, *FIGURES, "budget", success_codes=[0, 1])
+    if spotcheck_has_evaluations():
+        shared_run(session, *FIGURES, "curves", SPOTCHECK.as_posix(), "--out", SPOTCHECK_OUT)
     shared_run(session, *FIGURES, "all", "--results", "results/mini-legacy", "--out", "paper",
                *session.posargs)
 
