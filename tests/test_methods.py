@@ -448,3 +448,17 @@ def test_the_time_limit_bootstraps_unless_the_stage_makes_it_terminal(time_limit
     assert float(1 - discounts.mean()) == pytest.approx(ends / 3, abs=0.05)
     assert trainer.ends(Transition(obs, action, 0.0, obs, False, True)) == (
         time_limit == "terminal")
+
+
+def test_the_loop_marks_each_episodes_last_step_as_the_time_limit(run_config) -> None:
+    """With `method.stage.time_limit=terminal` a SAC run's replay ends exactly one transition of
+    every 20-step episode (PushEnv-B under uniform warmup actions never hits the table)."""
+    cfg = run_config(*tiny(run_config, "sac"), "method.stage.warmup=1000000",
+                     "method.stage.time_limit=terminal")
+    loop = loop_module.Loop(lambda info: methods.get("sac")(info, cfg["method"], 0), "PushEnv-B",
+                            0, loop_module.Budget(0, 200, 100, 1, 10**9))
+    loop.run()
+    replay = loop.method.trainer.replay
+    discounts = replay.sample(20_000, np.random.default_rng(0))["discount"]
+    assert len(replay) == 200
+    assert float(1 - discounts.mean()) == pytest.approx(1 / 20, abs=0.01)
