@@ -5,7 +5,8 @@ driven into, onto and under every shelf) on both families: after every physics c
 penetrates more than 5 mm, and no gripper geom or object centre ends on the far side of the table
 top or of a shelf it was above or below. Before the fix (an unbounded weld, default contact
 softness, 10 ms steps) the same policies reached 42 mm (PushEnv strokes) and 37 mm (TidyEnv
-shelves), and grippers and boxes crossed shelves.
+shelves), and grippers and boxes crossed shelves; with the force-limited hand (robot.py) the
+deepest of 20 episodes per policy is 3.5 mm (PushEnv) and 3.6 mm (TidyEnv).
 """
 
 from __future__ import annotations
@@ -19,11 +20,6 @@ import pytest
 import slidebench
 
 MAX_PENETRATION = 0.005     # issue 14: "no contact penetrates more than 5 mm at any physics chunk"
-# Known residual (tasks/README.md, "Known issues"): an object squeezed between a moving PushEnv
-# fingertip (compliant by design) and another object is pressed 5-6 mm into the pad while the arm's
-# momentum lands (20 episodes per policy: 4.9 / 5.6 mm for two policy seeds). Between
-# MAX_PENETRATION and this the test is an expected failure; above it, a failure.
-RESIDUAL_PENETRATION = 0.007
 EPISODES = 8
 
 
@@ -122,7 +118,4 @@ def test_adversarial_actions_penetrate_nothing_deeper_than_5mm(name: str) -> Non
             while not ts.last():
                 ts = env.step(policy(ts))
     assert not watch.crossings, watch.crossings[:5]
-    assert watch.deepest <= RESIDUAL_PENETRATION, f"deepest contact {watch.deepest * 1e3:.1f} mm"
-    if watch.deepest > MAX_PENETRATION:
-        pytest.xfail(f"{name}: deepest contact {watch.deepest * 1e3:.1f} mm, an object squeezed "
-                     "against a compliant fingertip (issue 14)")
+    assert watch.deepest <= MAX_PENETRATION, f"deepest contact {watch.deepest * 1e3:.1f} mm"

@@ -29,6 +29,7 @@ import numpy as np
 import pytest
 from dm_control import mjcf
 from gymnasium.utils.env_checker import check_env
+from hand import hand_set_point
 
 import slidebench
 from slidebench.envs import contacts
@@ -237,6 +238,40 @@ def test_gymnasium_terminated_and_truncated(family: str) -> None:
             break
     assert terminated and not truncated
     env.close()
+
+
+# ----- the arm --------------------------------------------------------------------------------
+@pytest.mark.parametrize("family", FAMILIES)
+def test_the_posed_arm_holds_the_hand_and_changes_nothing_else(family: str) -> None:
+    # The arm is posed for renders and recordings only (robot.ArmPoser): posing it every step must
+    # leave every other coordinate bit for bit where an unposed run has it, and the flange must
+    # sit on the hand.
+    def run(pose: bool) -> tuple[list[np.ndarray], float]:
+        env = slidebench.make_env(family, seed=3)
+        rng = np.random.default_rng(5)
+        states, worst = [], 0.0
+        for _ in range(2):
+            ts = env.reset()
+            while not ts.last():
+                ts = env.step(random_action(env, rng, safe=False))
+                d = env.physics.data.ptr
+                if pose:
+                    env.task.pose_arm(env.physics)
+                    hand = env.physics.bind(env.task.robot.hand)
+                    flange = env.physics.bind(env.task.robot.flange)
+                    worst = max(worst, float(np.linalg.norm(flange.xpos - hand.xpos)))
+                m = env.physics.model.ptr
+                arm = env.task._ids["arm_qpos"]
+                dofs = [m.jnt_dofadr[j] for j in env.physics.bind(env.task.robot.joints).element_id]
+                states.append(np.concatenate([np.delete(d.qpos, arm), np.delete(d.qvel, dofs),
+                                              d.act]))
+        return states, worst
+
+    plain, _ = run(False)
+    posed, worst = run(True)
+    for a, b in zip(plain, posed, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert worst < 0.01
 
 
 # ----- seeding -----------------------------------------------------------------------------------
@@ -487,7 +522,8 @@ def compare_models(m: mujoco.MjModel, f: mujoco.MjModel, params: dict[str, Any])
 
 
 def push_path(env: Any, obs: dict[str, np.ndarray]) -> list[np.ndarray]:
-    """Hand-target positions (one per 25 ms of simulated time): beside object 0, down, through it."""
+    """The hand controller's set points, as fingertip offsets from home (one per 25 ms of simulated
+    time): beside object 0, down, through it."""
     obj = obs["objects"][0, :3]
     u = -obj[:2] / max(np.linalg.norm(obj[:2]), 1e-6)
     start = np.array([*(obj[:2] - 0.07 * u), 0.012])
@@ -495,16 +531,16 @@ def push_path(env: Any, obs: dict[str, np.ndarray]) -> list[np.ndarray]:
     path = [home + (np.array([*start[:2], 0.1]) - home) * s for s in np.linspace(0, 1, 24)]
     path += [np.array([*start[:2], z]) for z in np.linspace(0.1, 0.012, 12)]
     path += [start + np.array([*(0.15 * u), 0.0]) * s for s in np.linspace(0, 1, 24)]
-    return path
+    return [p - home for p in path]
+
 
 
 def rollout(m: mujoco.MjModel, state: np.ndarray, path: list[np.ndarray]) -> np.ndarray:
     d = mujoco.MjData(m)
     mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
-    mocap = int(m.body_mocapid[m.body("hand_target").id])
     out = []
     for target in path:
-        d.mocap_pos[mocap] = target
+        hand_set_point(m, d, target)
         mujoco.mj_step(m, d, max(1, round(0.025 / m.opt.timestep)))
         out.append(d.qpos.copy())
     return np.array(out)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hand import hand_set_point
 
 import slidebench
 from slidebench.envs.tabletop import N_SLOTS, TABLE_CONTACT_Z
@@ -107,8 +108,8 @@ def test_a_collision_in_a_chunks_last_substep_is_seen_in_that_chunk() -> None:
     env.reset()
     task = env.task
     m, d = env.physics.model.ptr, env.physics.data.ptr
-    tip, mocap = task._ids["tip"], task._ids["mocap"]
-    d.mocap_pos[mocap] = (*d.site_xpos[tip][:2], -0.05)     # pull the hand into the table
+    tip = task._ids["tip"]
+    hand_set_point(m, d, np.array([0.0, 0.0, -0.05 - task.home[2]]))   # into the table
     probe = mujoco.MjData(m)
     for _ in range(2000):
         mujoco.mj_copyData(probe, m, d)

@@ -5,10 +5,10 @@
 (a) control-step throughput of the lean `TabletopEnvironment` with uniform-random actions versus a
     raw MuJoCo loop that replays the env's own physics. Before every env step the state is copied
     into a second MjData (`mj_copyData`); after it, the same chunked schedule is replayed there:
-    the hand-target positions the task set before each chunk of `task.motion.chunk` substeps
-    (recorded as the env's `before_chunk` set them: the target depends on the fingertip's state,
-    so it cannot be regenerated apart; the copy is inside the env's timer, against us), the
-    step's `ctrl`, then `mj_step(m, d2, chunk)`. The raw loop therefore integrates exactly the
+    the controls the task set before each chunk of `task.motion.chunk` substeps (recorded as the
+    env's `before_chunk` set them: the hand's command depends on the fingertip's state, so it
+    cannot be regenerated apart; the copy is inside the env's timer, against us), then
+    `mj_step(m, d2, chunk)`. The raw loop therefore integrates exactly the
     same states (checked: it must end bit-for-bit where the env ended) and the ratio env/raw is
     the cost of everything that is not physics. Stock composer stepping (a per-substep hook and
     observation update) is measured the same way on a task subclass whose `before_substep` /
@@ -102,14 +102,13 @@ def _step_throughput(env: Any, steps: int, seed: int) -> dict[str, float]:
     timestep = env.reset()
     m, d = env.physics.model.ptr, env.physics.data.ptr     # after reset: the final Physics
     d2 = mujoco.MjData(m)
-    mocap = int(m.body_mocapid[m.body("hand_target").id])
     chunk = task.motion.chunk
     path: list[np.ndarray] = []
     set_target = task.before_chunk
 
     def recording(data: mujoco.MjData, fraction: float) -> None:
         set_target(data, fraction)
-        path.append(data.mocap_pos[mocap].copy())
+        path.append(data.ctrl.copy())
 
     task.before_chunk = recording  # type: ignore[method-assign,assignment]
     env_s = raw_s = 0.0
@@ -125,10 +124,9 @@ def _step_throughput(env: Any, steps: int, seed: int) -> dict[str, float]:
         env_s += time.perf_counter() - t0
         if not path:                         # the step was a reset: nothing to replay
             continue
-        d2.ctrl[:] = d.ctrl                  # set once per step in before_step
         t0 = time.perf_counter()
-        for target in path:
-            d2.mocap_pos[mocap] = target
+        for ctrl in path:
+            d2.ctrl[:] = ctrl
             mujoco.mj_step(m, d2, chunk)
         raw_s += time.perf_counter() - t0
         max_dev = max(max_dev, float(np.max(np.abs(d2.qpos - d.qpos))))
@@ -203,6 +201,7 @@ def _render_timing(name: str, renders: int, seed: int) -> dict[str, Any]:
     env = make_env(name, seed=seed)
     env.reset()
     physics = env.physics
+    env.task.pose_arm(physics)
     frame_ms, _ = _median_ms(lambda: physics.render(256, 256, camera_id="overview"), renders)
     camera = Camera(physics, 256, 256, camera_id="overview")
     reused_ms, _ = _median_ms(camera.render, renders)

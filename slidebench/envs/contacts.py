@@ -31,21 +31,13 @@ from slidebench.envs import objects as objs
 
 # Our choice (see the module docstring): the friction rows' time constant of every object pair.
 FRICTION_SOLREF = (0.05, 1.0)
-# Our choice for PushEnv, whose fingers are welded closed and only push (PushTask): objects touch
-# the gripper through a compliant 20 ms contact (the normal rows; a rubber fingertip rather than a
-# rigid one). Why: the hand target advances in 30 ms chunks (tabletop.Motion), so the hand's
-# speed rises and falls within each chunk, and through a near-hard 10 ms contact every chunk's
-# surge hit the pushed object like a hammer (up to 32 N for 5 ms on a 60 g box), rocking and
-# lifting it. Oracle airborne time per episode on PushEnv-A / C (40 episodes): 153 / 165 ms at
-# 10 ms, 41 / 33 ms at 20 ms; 15 ms and 25-40 ms were worse (60 / 53 and 27-77 / 30-65 ms, 20
-# episodes) or pressed deeper (8 mm at 25 ms). The hand's force stays bounded by the target lead
-# (tests/test_contacts.py still holds). TidyEnv keeps near-hard fingertips (objects.CONTACT_SOLREF
-# for both rows, TabletopTask's default): there the fingers grip, and a 20 ms fingertip let the
-# grip press objects 14.6 mm into the pads (7.6 mm at 10 ms, TidyEnv-C oracle, 40 episodes) and
-# let grasped objects creep out of the fingers (TidyEnv-B's oracle 0.98 -> 0.88, 50 episodes).
-FINGERTIP_SOLREF = (0.02, 1.0)
-# Our choice for PushEnv: its fingertip pairs' friction rows at 30 ms; at 20 ms pushed boxes still
-# reached 1.3 m/s (PushEnv-B oracle, 40 episodes), at 30 ms 0.80 m/s, at 40 ms 1.5 m/s.
+# Our choice for PushEnv, whose fingers are welded closed and only push: its fingertip pairs'
+# friction rows at 30 ms (the normal rows stay near-hard). With the impedance-controlled hand
+# (robot.py; measured over 40 oracle episodes per target, per 5 ms step): at 10 ms a PushEnv-A box
+# was flicked off at 1.52 m/s, at 30 ms no object exceeds 0.70 m/s on any PushEnv target or the
+# family. A compliant 20 ms normal row as well (kept before, against the old chunked weld target's
+# surges) is no longer needed and let an object squeezed against the pad sink 6.4 mm
+# (tests/test_contacts.py's policies, 20 episodes each; 3.5 mm near-hard).
 FINGERTIP_FRICTION_SOLREF = (0.03, 1.0)
 _DEFAULT_FRICTION = (1.0, 0.005, 0.0001)     # MuJoCo's geom default
 

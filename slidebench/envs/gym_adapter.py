@@ -66,6 +66,7 @@ class GymEnv(gymnasium.Env):
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":
             return None
+        self._env.task.pose_arm(self._env.physics)
         return self._env.physics.render(height=256, width=256, camera_id="overview")
 
 

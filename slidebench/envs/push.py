@@ -60,7 +60,6 @@ class PushTask(TabletopTask):
     # (200 episodes): 40 % of episodes move an object with a 0.15 m top, 12.5 % with 0.25 m.
     workspace = Workspace(low=(-0.3, -0.3, WORKSPACE_FLOOR_Z), high=(0.3, 0.3, TRAVEL_Z + 0.01))
     home = (0.0, 0.0, TRAVEL_Z + 0.01)
-    fingertip_solref = contacts.FINGERTIP_SOLREF      # compliant pushing fingertips (issue 14)
     fingertip_friction_solref = contacts.FINGERTIP_FRICTION_SOLREF
 
     def __init__(self, space: TaskSpace, params: ParamsSource, seed: int | None,

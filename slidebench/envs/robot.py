@@ -1,21 +1,29 @@
 """The Sawyer arm as a composer entity, modelled from Rethink Robotics' published kinematics.
 
-Why primitive geoms for the dynamics: the link lengths, joint axes, joint limits and link
-masses below are the published Sawyer URDF values (`sawyer_description`), so the arm's reach and
-posture match the real robot; hidden capsules (geom group 3) carry the link masses. The Sawyer's
-look comes from Rethink's visual meshes as packaged by Meta-World (MIT, decimated; see
-assets/sawyer/ORIGIN.md), expressed in the same URDF link frames, visual only and massless
-(issue 14, item 8: a reader of a figure should see a Sawyer). No arm link collides: the hand is
-driven by a mocap weld (a target end-effector pose, as in the paper's position control), so only
-the gripper's geoms touch the world; this keeps each physics step cheap and makes the
-end-effector motion independent of arm self-collisions, which the paper's controller does not
-model either.
+The end effector is a gripper on a Cartesian carriage (three slide joints) driven by a
+force-limited impedance controller, and the 7-DoF arm is posed onto it by inverse kinematics for
+the eye (renders, recordings). Why (issue 14): the paper's controller is end-effector position
+control with the gripper's orientation fixed. Driving the hand of a dynamic 7-DoF arm through a
+soft mocap weld, as before, let the arm's own dynamics win over the weld whenever the weld's force
+was bounded (as it must be, so that contacts stay bounded): in 20 of 40 PushEnv oracle episodes the
+hand tilted away and the arm flew off the table, up to 1.3 m high. A robot arm under Cartesian
+impedance control behaves at its end effector as a mass on a spring and damper whose force is
+limited; the carriage is exactly that, with the arm's reflected mass, and nothing else moves it.
+
+Why primitive geoms and published values for the arm: the link lengths, joint axes and joint
+limits are the Sawyer URDF's (`sawyer_description`), so the posed arm's reach and posture match
+the real robot. The Sawyer's look comes from Rethink's visual meshes as packaged by Meta-World
+(MIT, decimated; see assets/sawyer/ORIGIN.md), expressed in the same URDF link frames, visual
+only and massless (issue 14, item 8: a reader of a figure should see a Sawyer); hidden capsules
+(geom group 3) carry the URDF link masses. No arm link collides or touches the carriage: only the
+gripper's geoms take part in contacts, which keeps each physics step cheap.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import mujoco
 import numpy as np
 from dm_control import composer, mjcf
 from scipy.spatial.transform import Rotation
@@ -47,6 +55,23 @@ _PEDESTAL_POSE = ((0.26, 0.345, -0.91488), (0.5, 0.5, -0.5, -0.5))
 _HEAD_POS = (0.0, 0.0, 0.2965)
 _HAND_OFFSET = 0.0245            # right_hand frame on right_l6 (URDF)
 NEUTRAL_QPOS = (0.0, -1.18, 0.0, 2.18, 0.0, 0.57, 1.5708)   # Rethink's neutral pose
+
+# The end-effector carriage's impedance controller (our choices, issue 14). Moving mass 1 kg: the
+# arm's reflected mass at the end effector under impedance control, a few kg on a real Sawyer,
+# kept low so that a push transfers little momentum; stiffness 3000 N/m with critical damping
+# (time constant ~18 ms, like the 20 ms weld before) tracks the 0.15 m steps once the controller
+# feeds the path's velocity and acceleration forward (tabletop.Motion); the force limit, per axis,
+# bounds what the gripper presses anything with: twice the 8 N the steepest step needs in free
+# motion, far below what a 12 mm shelf or an object takes.
+HAND_MASS = 1.0
+HAND_STIFFNESS = 3000.0
+HAND_DAMPING = 2.0 * float(np.sqrt(HAND_STIFFNESS * HAND_MASS))
+HAND_FORCE_LIMIT = 16.0
+HAND_AXES = ("x", "y", "z")
+HAND_DOWN = (0.0, 1.0, 0.0, 0.0)       # the hand's fixed orientation: fingers pointing down
+IK_ITERATIONS = 100                     # damped least squares, warm-started (our choice)
+IK_DAMPING = 0.05
+IK_TOLERANCE = 1e-4                     # m, and rad
 
 # Electric parallel gripper (our dimensions, close to Rethink's standard gripper).
 GRIPPER_BASE_HALF = (0.025, 0.045, 0.02)
@@ -87,36 +112,64 @@ class Sawyer(composer.Entity):
         body.add("geom", name="pedestal_mesh", mesh="pedestal", pos=_PEDESTAL_POSE[0],
                  quat=_PEDESTAL_POSE[1], rgba=(0.2, 0.2, 0.2, 1), **visual)
         self._joints = []
-        for idx, (jname, xyz, rpy, low, high, mass, (p0, p1), radius) in enumerate(_JOINTS):
+        for idx, (jname, xyz, rpy, _low, _high, mass, (p0, p1), radius) in enumerate(_JOINTS):
             body = body.add("body", name=f"right_l{idx}", pos=xyz, quat=_quat(rpy), gravcomp=1)
+            # Unlimited in the physics: the arm is posed by `ArmPoser` (which keeps the URDF
+            # limits) and is never driven, so a limit row would only add solver work.
             self._joints.append(body.add("joint", name=jname, type="hinge", axis=(0, 0, 1),
-                                         range=(low, high)))
+                                         limited=False))
             body.add("geom", type="capsule", fromto=(*p0, *p1), size=(radius,), mass=mass,
                      group=3)
             body.add("geom", name=f"l{idx}_mesh", mesh=f"l{idx}", **visual)
             if idx == 0:
                 body.add("geom", name="head_mesh", mesh="head", pos=_HEAD_POS, **visual)
-        self._hand = body.add("body", name="hand", pos=(0, 0, _HAND_OFFSET),
-                              quat=_quat((0.0, 0.0, np.pi / 2)), gravcomp=1)
+        self._flange = body.add("site", name="flange", pos=(0, 0, _HAND_OFFSET),
+                                quat=_quat((0.0, 0.0, np.pi / 2)), size=(0.01,), group=4)
+        # The carriage: its origin is where the hand is at slide positions 0 (the task places it);
+        # its own mass makes the moving total HAND_MASS (gripper base and pads included).
+        carriage = self._mjcf_root.worldbody.add("body", name="carriage", gravcomp=1)
+        self._hand_joints = [
+            carriage.add("joint", name=f"hand_{a}", type="slide", axis=axis, limited=False)
+            for a, axis in zip(HAND_AXES, np.eye(3).tolist(), strict=True)]
+        carriage.add("inertial", pos=(0, 0, 0), mass=HAND_MASS - 0.3 - 2 * 0.05,
+                     diaginertia=(1e-3, 1e-3, 1e-3))
+        self._carriage = carriage
+        self._hand = carriage.add("body", name="hand", quat=HAND_DOWN, gravcomp=1)
+        # force = k (a - q) - d q', a the spring's set point: an integrator of ctrl, so the task
+        # moves it along a continuous path with one ctrl per chunk (tabletop.Motion).
+        self._hand_actuators = [
+            self._mjcf_root.actuator.add(
+                "general", name=f"{j.name}_act", joint=j, dyntype="integrator", actearly=True,
+                gainprm=(HAND_STIFFNESS,), biastype="affine",
+                biasprm=(0.0, -HAND_STIFFNESS, -HAND_DAMPING),
+                forcelimited=True, forcerange=(-HAND_FORCE_LIMIT, HAND_FORCE_LIMIT))
+            for j in self._hand_joints]
         hand = self._hand
         hand.add("geom", name="gripper_base", type="box", size=GRIPPER_BASE_HALF,
                  pos=(0, 0, GRIPPER_BASE_HALF[2]), mass=0.3, contype=1, conaffinity=1,
                  solref=objs.CONTACT_SOLREF, solimp=objs.CONTACT_SOLIMP, rgba=(0.15, 0.15, 0.15, 1))
         finger_z = 2 * GRIPPER_BASE_HALF[2] + FINGER_HALF[2]
+        # Welded fingers fill the closed gap: each pad reaches the centre plane, its outer face
+        # where an actuated finger's is. Through a 4 mm slot between welded pads a box's vertical
+        # edge wedged in and was carried up and dropped (issue 14: a PushEnv-family oracle box
+        # lifted 10 cm, falling at 1.39 m/s); the pads share the hand's weld, so they never collide.
+        pad = FINGER_HALF if actuated_fingers else (
+            FINGER_HALF[0], FINGER_HALF[1] + FINGER_GAP_CLOSED / 2, FINGER_HALF[2])
+        gap = FINGER_GAP_CLOSED if actuated_fingers else 0.0
         self._fingers = []
         self._finger_geoms = []
         for side, sign in (("left", 1.0), ("right", -1.0)):
-            y = sign * (FINGER_GAP_CLOSED + FINGER_HALF[1])
+            y = sign * (gap + pad[1])
             finger = hand.add("body", name=f"{side}_finger", pos=(0, y, finger_z), gravcomp=1)
             if actuated_fingers:
                 self._fingers.append(finger.add(
                     "joint", name=f"{side}_finger_slide", type="slide", axis=(0, sign, 0),
                     range=(0.0, FINGER_TRAVEL), damping=5.0, armature=0.01,
                     # A stiff, hard limit: a finger caught on a rack must not be pulled out of
-                    # its travel by the hand's weld.
+                    # its travel by the hand's controller.
                     solreflimit=objs.CONTACT_SOLREF, solimplimit=(0.99, 0.999, 0.001)))
             self._finger_geoms.append(finger.add(
-                "geom", name=f"{side}_finger_pad", type="box", size=FINGER_HALF, mass=0.05,
+                "geom", name=f"{side}_finger_pad", type="box", size=pad, mass=0.05,
                 contype=1, conaffinity=1, friction=(1.5, 0.01, 0.001), condim=4,
                 solref=objs.CONTACT_SOLREF, solimp=objs.CONTACT_SOLIMP, rgba=(0.3, 0.3, 0.3, 1)))
         self._tip_site = hand.add("site", name="tip", pos=(0, 0, TIP_BELOW_HAND), size=(0.005,),
@@ -140,6 +193,24 @@ class Sawyer(composer.Entity):
         return self._hand
 
     @property
+    def carriage(self) -> mjcf.Element:
+        """The body whose three slide joints move the hand (its pos: the hand at slides 0)."""
+        return self._carriage
+
+    @property
+    def hand_joints(self) -> list:
+        return self._hand_joints
+
+    @property
+    def hand_actuators(self) -> list:
+        return self._hand_actuators
+
+    @property
+    def flange(self) -> mjcf.Element:
+        """The arm's last link's hand frame, which `ArmPoser` puts onto the hand."""
+        return self._flange
+
+    @property
     def tip_site(self) -> mjcf.Element:
         return self._tip_site
 
@@ -155,3 +226,57 @@ class Sawyer(composer.Entity):
     def collision_geoms(self) -> list:
         """Every geom of the robot that takes part in contacts."""
         return [self._mjcf_root.find("geom", "gripper_base"), *self._finger_geoms]
+
+
+class ArmPoser:
+    """Poses the (undriven) arm so that its flange holds the hand, by damped least squares.
+
+    The arm only shows where a Sawyer's links would be: it carries no load and touches nothing,
+    so posing it changes no other state (tests/test_envs.py). Warm-started from the current
+    posture, which keeps the redundant joint where it was. Call it before anything reads the
+    arm's poses (renders, recordings)."""
+
+    def __init__(self, physics: mjcf.Physics, robot: Sawyer) -> None:
+        m = physics.model.ptr
+        self._model = m
+        self._scratch = mujoco.MjData(m)
+        joints = [physics.bind(j).element_id for j in robot.joints]
+        self.qpos = np.array([m.jnt_qposadr[j] for j in joints])
+        self._dofs = np.array([m.jnt_dofadr[j] for j in joints])
+        self._low = np.array([row[3] for row in _JOINTS])
+        self._high = np.array([row[4] for row in _JOINTS])
+        self._site = physics.bind(robot.flange).element_id
+        self._hand = physics.bind(robot.hand).element_id
+        self._jac = np.zeros((6, m.nv))
+        self._quat = np.zeros(4)
+        self._error = np.zeros(6)
+        self._rot = np.zeros(3)
+
+    def solve(self, d: mujoco.MjData, start: np.ndarray | None = None) -> np.ndarray:
+        """Arm joint angles putting the flange on the hand's pose in `d`, from `start` (default
+        the arm's posture in `d`); `d` is not changed."""
+        m, s = self._model, self._scratch
+        s.qpos[:] = d.qpos
+        if start is not None:
+            s.qpos[self.qpos] = start
+        target_pos, target_quat = d.xpos[self._hand].copy(), d.xquat[self._hand].copy()
+        for _ in range(IK_ITERATIONS):
+            mujoco.mj_kinematics(m, s)
+            self._error[:3] = target_pos - s.site_xpos[self._site]
+            mujoco.mju_mat2Quat(self._quat, s.site_xmat[self._site])
+            mujoco.mju_subQuat(self._rot, target_quat, self._quat)     # in the flange frame
+            self._error[3:] = s.site_xmat[self._site].reshape(3, 3) @ self._rot
+            if np.abs(self._error).max() < IK_TOLERANCE:
+                break
+            mujoco.mj_comPos(m, s)          # the Jacobian reads the joint axes it computes
+            mujoco.mj_jacSite(m, s, self._jac[:3], self._jac[3:], self._site)
+            jac = self._jac[:, self._dofs]
+            step = jac.T @ np.linalg.solve(jac @ jac.T + IK_DAMPING ** 2 * np.eye(6), self._error)
+            s.qpos[self.qpos] = np.clip(s.qpos[self.qpos] + step, self._low, self._high)
+        return s.qpos[self.qpos].copy()
+
+    def pose(self, d: mujoco.MjData) -> None:
+        """Put the arm onto the hand in `d` (and its link poses with it)."""
+        d.qpos[self.qpos] = self.solve(d)
+        d.qvel[self._dofs] = 0.0
+        mujoco.mj_kinematics(self._model, d)

@@ -1,10 +1,11 @@
 """The shared tabletop scene and task logic of PushEnv and TidyEnv, and a lean composer Environment.
 
-`TabletopTask` is a composer Task: a table arena, the Sawyer arm driven by a mocap weld on its
-fingertip frame, three object slots and per-category destination markers. Families subclass it for
+`TabletopTask` is a composer Task: a table arena, the Sawyer whose gripper is moved by a
+force-limited impedance controller (robot.py), three object slots and per-category destination
+markers. Families subclass it for
 their parameters, reward and action. `TabletopEnvironment` is composer's Environment with a step
-path that advances the physics in a few chunks per control step (the end-effector target moves
-along a smooth straight path between chunks) instead of one Python hook call per substep.
+path that advances the physics in a few chunks per control step (the controller's set point moves
+along a smooth straight path, one command per chunk) instead of one Python hook call per substep.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from dm_env import specs
 
 from slidebench.envs import contacts
 from slidebench.envs import objects as objs
-from slidebench.envs.robot import NEUTRAL_QPOS, TIP_BELOW_HAND, Sawyer
+from slidebench.envs.robot import NEUTRAL_QPOS, TIP_BELOW_HAND, ArmPoser, Sawyer
 from slidebench.envs.spec import Params, TaskSpace
 
 N_SLOTS = 3
@@ -37,9 +38,9 @@ TABLE_CONTACT_Z = 0.001          # fingertips below this height touch the table
 # constrained 3D space above the table"). Our choice, 5 mm: above the contact height, below every
 # useful pushing or grasping height (the oracles use 10-12 mm). A floor 1 cm below the table top
 # (before issue 15) made a saturated z action end the episode at no cost, and SLIDE's skills
-# learned to do that from ~200k iterations; with the floor, the lead-bounded hand never reaches the
-# table (0 of 60 saturated downward episodes per family), so the paper's collision termination is
-# kept but does not fire in practice.
+# learned to do that from ~200k iterations; with the floor, the hand does not reach the table under
+# saturated downward actions (tests/test_contacts.py), so the paper's collision termination is kept
+# but does not fire in practice.
 WORKSPACE_FLOOR_Z = 0.005
 PLACE_TRIES = 200                # draws per object before a placement restarts (our choice)
 PLACE_RESTARTS = 50              # whole-placement restarts before an error (our choice)
@@ -48,12 +49,6 @@ HIDDEN = np.array([0.0, 0.0, -1.0])   # where markers of absent categories go (b
 # Our choice: below every category's friction (0.5 .. 0.9), because MuJoCo takes the larger of a
 # pair's frictions: with the 0.8 used before, cans and dishes slid like boxes (issue 14).
 TABLE_FRICTION = (0.3, 0.005, 0.0001)
-# The hand weld (our choice): the 20 ms time constant tracks the 0.15 m cosine steps; impedance
-# 0.3 instead of MuJoCo's 0.95 makes the weld yield 50x more to a given force than the contacts
-# (objects.CONTACT_SOLIMP), so a target held off by the table or a shelf bends the weld, not the
-# contact. Tracking in free motion barely changes (the target lead decides it).
-WELD_SOLREF = (0.02, 1.0)
-WELD_SOLIMP = (0.3, 0.3, 0.001, 0.5, 2.0)
 # The convex collider's tolerance (our choice; MuJoCo's default 1e-6): at 1e-6 it now and then
 # stopped on a wrong normal while a finger pad slid over a can's top, reporting (and pushing out) a
 # 22 mm sideways penetration for one chunk between 2 mm vertical ones (tests/test_contacts.py).
@@ -64,37 +59,35 @@ ParamsSource = Mapping[str, Any] | Callable[[np.random.Generator], Mapping[str, 
 
 @dataclass(frozen=True)
 class Motion:
-    """Physics timing of one control step, the end-effector speed limit and the hand-target lead.
+    """Physics timing of one control step, the end-effector speed limit and the set point's lead.
 
     Our choices. 5 ms steps with the implicit-fast integrator, 60 substeps = 0.3 s per control
     step, at most 0.15 m of end-effector travel per step on a cosine velocity profile (peak
-    0.79 m/s) so that a pushed object stops within a few cm. The target is re-set every `chunk`
-    substeps (10 chunks per control step).
+    0.79 m/s) so that a pushed object stops within a few cm. Each step's path starts where the
+    last one ended (inside the workspace, wherever a contact holds the fingertip). The hand's
+    command is set every `chunk` substeps (10 chunks per control step); its set point (an
+    integrator, robot.py) moves linearly within a chunk to where the chunk's end needs it, so the
+    force on the hand has no steps.
 
     Why 5 ms (10 ms before issue 14): at 0.6-0.8 m/s the gripper moves 6-8 mm per 10 ms step, so
     a contact with a shelf or an object squeezed against the table is first seen that deep, and
-    MuJoCo's contact time constant cannot go below 2 steps (20 ms); with 5 ms steps and 10 ms
-    contacts the deepest contact under adversarial actions fell from 7-11 mm to 3.4 mm
-    (tests/test_contacts.py). It doubles the physics per control step.
+    MuJoCo's contact time constant cannot go below 2 steps (20 ms). It doubles the physics per
+    control step.
 
-    The lead bound (`max_lead`, `lead_time`) keeps the weld target from running ahead of the
-    fingertip: per axis, the target may lead the tip by `max_lead` plus `lead_time` times the
-    tip's speed along that axis. Free motion needs a lead of about 0.05 s x speed (the target
-    is held for a 30 ms chunk, and the weld lags ~20 ms), so 0.08 s leaves the cosine profile
-    nearly untouched, while a blocked tip (speed ~0) is pulled by at most 4 mm: the weld's
-    force, and with it every contact's penetration, is bounded whatever the action. The tip's
-    speed counts only up to the path's planned speed along that axis over the chunk (and not at
-    all against it): a tip that fell behind at the start of a step otherwise let the bound grow
-    with its own catch-up speed and surged at up to 1.3 m/s where the profile asks 0.2-0.4,
-    striking objects at up to 1.39 m/s (PushEnv-A oracle, 40 episodes; 0.77 m/s with the cap).
+    The set point leads the path by what free motion needs (the damping's and the mass's share of
+    the force: `robot.HAND_DAMPING / k` x the path's velocity plus `HAND_MASS / k` x its
+    acceleration), so the fingertip follows the path itself. Relative to the fingertip, per axis,
+    the set point may be at most `lead_margin` farther than that: a blocked or lagging fingertip is
+    pulled by at most k x `lead_margin` beyond the path's own need (and never by more than the
+    actuators' force limit), and one released catches up at no more than the path's speed plus
+    k / d x `lead_margin` (0.14 m/s), instead of surging.
     """
 
     timestep: float = 0.005
     substeps: int = 60
     chunk: int = 6
     max_travel: float = 0.15
-    max_lead: float = 0.004
-    lead_time: float = 0.08
+    lead_margin: float = 0.005
 
 
 DEFAULT_MOTION = Motion()
@@ -124,7 +117,7 @@ def object_state(task: TabletopTask, obs: Mapping[str, np.ndarray], i: int
 
 
 class TableArena(composer.Arena):
-    """A table with a floor, a light, an overview camera and a mocap target for the hand."""
+    """A table with a floor, a light and two cameras."""
 
     def _build(self, name: str = "table") -> None:
         super()._build(name=name)
@@ -151,7 +144,6 @@ class TableArena(composer.Arena):
         root.worldbody.add("camera", name="overview", pos=(0.95, 0.0, 0.85),
                            xyaxes=(0, 1, 0, -0.6, 0, 0.8))
         root.worldbody.add("camera", name="top", pos=(0.0, 0.0, 1.3), xyaxes=(0, 1, 0, -1, 0, 0))
-        self.mocap = root.worldbody.add("body", name="hand_target", mocap=True, pos=(0, 0, 0.2))
 
 
 class TabletopTask(composer.Task, abc.ABC):
@@ -164,7 +156,7 @@ class TabletopTask(composer.Task, abc.ABC):
     spawn_high: tuple[float, float] = (0.2, 0.2)
     home = (0.0, 0.0, 0.2)
     # Object-fingertip contact time constants (normal rows, friction rows): near-hard unless the
-    # family says otherwise (see contacts.FINGERTIP_SOLREF).
+    # family says otherwise (see contacts.FINGERTIP_FRICTION_SOLREF).
     fingertip_solref: tuple[float, float] = objs.CONTACT_SOLREF
     fingertip_friction_solref: tuple[float, float] = objs.CONTACT_SOLREF
 
@@ -182,9 +174,8 @@ class TabletopTask(composer.Task, abc.ABC):
         self._arena.mjcf_model.option.ccd_tolerance = CCD_TOLERANCE
         self._robot = Sawyer(actuated_fingers=self.actuated_fingers)
         self._arena.attach(self._robot).pos = ROBOT_BASE
-        self._arena.mjcf_model.equality.add(
-            "weld", name="hand_weld", body1=self._arena.mocap, body2=self._robot.hand,
-            relpose=(0, 0, TIP_BELOW_HAND, 0, 1, 0, 0), solref=WELD_SOLREF, solimp=WELD_SOLIMP)
+        # slide positions = the fingertip's offset from home
+        self._robot.carriage.pos = np.add(self.home, (0, 0, TIP_BELOW_HAND)) - ROBOT_BASE
         self._slots = [objs.ObjectSlot(name=f"object{i}") for i in range(N_SLOTS)]
         for i, slot in enumerate(self._slots):
             # Default pose (qpos0) apart and off the table: resets and the one-off arm settling
@@ -210,9 +201,12 @@ class TabletopTask(composer.Task, abc.ABC):
         self._target = np.array(self.home)
         self._start = np.array(self.home)
         self._home_qpos: np.ndarray | None = None
-        self._m: Any = None                     # the compiled model and a tip-Jacobian buffer,
-        self._jac = np.zeros((3, 0))            # set in after_compile
-        self._tip = self._mocap = 0
+        self._poser: ArmPoser | None = None     # set in after_compile
+        self._tip = 0
+        self._hand_act = slice(0, 0)
+        self._hand_qpos = self._hand_dof = np.zeros(0, dtype=int)
+        self._feedforward = (0.0, 0.0, 0.0)     # the set point's lead per unit path velocity and
+                                                # acceleration, and k x margin; from the model
         self.set_timesteps(control_timestep=motion.timestep * motion.substeps,
                            physics_timestep=motion.timestep)
         self._observables = {
@@ -294,7 +288,15 @@ class TabletopTask(composer.Task, abc.ABC):
         name = physics.model.name2id
         ids: dict[str, Any] = {
             "tip": name(f"{self._robot.mjcf_model.model}/tip", "site"),
-            "mocap": int(m.body_mocapid[name("hand_target", "body")]),
+            "hand_act": np.array([name(f"{self._robot.mjcf_model.model}/{a.name}", "actuator")
+                                  for a in self._robot.hand_actuators], dtype=int),
+            "hand_qpos": np.array([
+                m.jnt_qposadr[name(f"{self._robot.mjcf_model.model}/{j.name}", "joint")]
+                for j in self._robot.hand_joints], dtype=int),
+            "hand_dof": np.array([
+                m.jnt_dofadr[name(f"{self._robot.mjcf_model.model}/{j.name}", "joint")]
+                for j in self._robot.hand_joints], dtype=int),
+            "carriage": name(f"{self._robot.mjcf_model.model}/carriage", "body"),
             "markers": {c: int(m.body_mocapid[name(f"{c}_marker", "body")])
                         for c in objs.CATEGORIES},
             "marker_geoms": {c: int(m.body_geomadr[name(f"{c}_marker", "body")])
@@ -315,22 +317,18 @@ class TabletopTask(composer.Task, abc.ABC):
         return ids
 
     def _settle_home(self, physics: mjcf.Physics) -> np.ndarray:
-        """Arm joint angles holding the fingertip at `home`, found once by letting the weld pull
-        the arm there from Rethink's neutral pose."""
-        m, d = physics.model.ptr, physics.data.ptr
-        ids = self._ids
-        d.qpos[ids["arm_qpos"]] = NEUTRAL_QPOS
-        d.mocap_pos[ids["mocap"]] = self.home
-        d.qvel[:] = 0
-        mujoco.mj_forward(m, d)
-        for _ in range(3):
-            mujoco.mj_step(m, d, nstep=200)
-            d.qvel[:] = 0
-        # leave the clock and the solver's warm start as a reset does, so that the first episode
-        # of a fresh env (a new run, or one resumed from a checkpoint) starts like every other
-        d.time = 0.0
-        d.qacc_warmstart[:] = 0
-        return d.qpos[ids["arm_qpos"]].copy()
+        """The arm's posture holding the hand at home, posed once from Rethink's neutral pose."""
+        d = physics.data.ptr
+        assert self._poser is not None
+        d.qpos[self._ids["hand_qpos"]] = 0.0
+        mujoco.mj_kinematics(physics.model.ptr, d)
+        return self._poser.solve(d, start=np.asarray(NEUTRAL_QPOS))
+
+    def pose_arm(self, physics: mjcf.Physics) -> None:
+        """Pose the arm onto the hand (for the eye: renders and recordings read it; the physics
+        never does)."""
+        assert self._poser is not None
+        self._poser.pose(physics.data.ptr)
 
     def _draw_params(self) -> Params:
         if self._fixed is not None:
@@ -343,9 +341,19 @@ class TabletopTask(composer.Task, abc.ABC):
         # Composer compiles again on the first reset: ids and the home posture are per model.
         self._ids = self._resolve_ids(physics)
         self._home_qpos = None
-        self._m = physics.model.ptr
-        self._jac = np.zeros((3, physics.model.nv))
-        self._tip, self._mocap = int(self._ids["tip"]), int(self._ids["mocap"])
+        m = physics.model.ptr
+        self._poser = ArmPoser(physics, self._robot)
+        self._tip = int(self._ids["tip"])
+        self._hand_qpos = self._ids["hand_qpos"]
+        self._hand_dof = self._ids["hand_dof"]
+        act = self._ids["hand_act"]
+        self._hand_act = slice(int(act[0]), int(act[-1]) + 1)
+        assert list(act) == list(range(act[0], act[0] + 3)) and m.actuator_actadr[act[0]] >= 0
+        self._act = slice(int(m.actuator_actadr[act[0]]), int(m.actuator_actadr[act[0]]) + 3)
+        stiffness = float(m.actuator_gainprm[act[0], 0])
+        self._feedforward = (-float(m.actuator_biasprm[act[0], 2]) / stiffness,
+                             float(m.body_subtreemass[self._ids["carriage"]]) / stiffness,
+                             self.motion.lead_margin)
 
     def initialize_episode(self, physics: mjcf.Physics, random_state: Any) -> None:
         ids = self._ids
@@ -364,10 +372,9 @@ class TabletopTask(composer.Task, abc.ABC):
         d.qpos[:] = m.qpos0
         d.qvel[:] = 0
         d.qpos[ids["arm_qpos"]] = self._home_qpos
-        d.mocap_pos[ids["mocap"]] = self.home
-        d.mocap_quat[ids["mocap"]] = (1, 0, 0, 0)
         self._place_objects(d, params)
         d.ctrl[:] = 0.0
+        d.act[:] = 0.0                  # the hand's set point at home (slides 0)
         self._start = np.array(self.home)
         self._target = np.array(self.home)
         self._steps = 0
@@ -430,8 +437,7 @@ class TabletopTask(composer.Task, abc.ABC):
     def before_step(self, physics: mjcf.Physics, action: np.ndarray, random_state: Any) -> None:
         action = np.asarray(action, dtype=np.float64)
         goal = self.workspace.to_position(action)
-        ids = self._ids
-        self._start = physics.data.ptr.mocap_pos[ids["mocap"]].copy()
+        self._start = self._target
         delta = goal - self._start
         dist = float(np.linalg.norm(delta))
         if dist > self.motion.max_travel:
@@ -446,31 +452,30 @@ class TabletopTask(composer.Task, abc.ABC):
         """Family bookkeeping before the physics advances (e.g. previous object positions)."""
 
     def before_chunk(self, d: mujoco.MjData, fraction: float) -> None:
-        """Move the hand target to `fraction` of this step's path (cosine velocity profile), no
-        farther ahead of the fingertip than `Motion.max_lead` plus `lead_time` x the tip's
-        velocity, per axis, that velocity counted only up to the path's own over the chunk (see
-        Motion: this bounds the force the weld presses anything with, and keeps a tip that fell
-        behind its path from surging to catch up)."""
+        """Command the hand's set point to reach, at this chunk's end (`fraction` of the step),
+        the cosine path's point plus the free-motion lead, within `Motion.lead_margin` of that
+        lead from the fingertip, per axis (see Motion)."""
         motion = self.motion
-        s = 0.5 - 0.5 * math.cos(math.pi * fraction)
-        begin = fraction - motion.chunk / motion.substeps
-        fastest = (1.0 if begin < 0.5 <= fraction
-                   else max(math.sin(math.pi * begin), math.sin(math.pi * fraction)))
-        rate = 0.5 * math.pi * fastest / (motion.timestep * motion.substeps)
-        tip = d.site_xpos[self._tip]
-        delta = self._target - self._start
-        path = delta.tolist()
-        lead = (self._start + s * delta - tip).tolist()
-        mujoco.mj_jacSite(self._m, d, self._jac, None, self._tip)
-        velocity = (self._jac @ d.qvel).tolist()
-        base, per_speed = motion.max_lead, motion.lead_time
+        period = motion.timestep * motion.substeps
+        angle = math.pi * fraction
+        s = 0.5 - 0.5 * math.cos(angle)
+        ds = 0.5 * math.pi * math.sin(angle) / period
+        dds = 0.5 * math.pi * math.pi * math.cos(angle) / (period * period)
+        per_velocity, per_acceleration, margin = self._feedforward
+        span = motion.timestep * motion.chunk
+        # the fingertip's offset from home is the slides' position; where it will be at the
+        # chunk's end if it keeps its speed is what the set point is compared with
+        q = d.qpos[self._hand_qpos].tolist()
+        qdot = d.qvel[self._hand_dof].tolist()
+        start, delta = self._start.tolist(), (self._target - self._start).tolist()
+        home = self.home
+        act = d.act[self._act].tolist()
         for k in range(3):              # scalar maths: a third of the numpy version's cost
-            planned = rate * path[k]
-            v = min(max(velocity[k], min(planned, 0.0)), max(planned, 0.0))
-            high = base + per_speed * v if v > 0.0 else base
-            low = -base + per_speed * v if v < 0.0 else -base
-            lead[k] = min(max(lead[k], low), high)
-        d.mocap_pos[self._mocap] = tip + lead
+            lead = delta[k] * (per_velocity * ds + per_acceleration * dds)
+            ahead = q[k] + qdot[k] * span
+            offset = start[k] + s * delta[k] - home[k] + lead - ahead
+            offset = min(max(offset, min(lead, 0.0) - margin), max(lead, 0.0) + margin)
+            d.ctrl[self._hand_act.start + k] = (ahead + offset - act[k]) / span
 
     def after_chunk(self, m: mujoco.MjModel, d: mujoco.MjData) -> None:
         """Check for a table collision at the state the chunk ended in. mj_step leaves positions

@@ -47,13 +47,15 @@ class StageConfig:
     exploration (paper, "Baselines")."""
     updates_per_step: int = 1
     """Gradient updates per environment step (Algorithm 1: one update per step)."""
-    time_limit: Literal["bootstrap", "terminal"] = "bootstrap"
-    """What the 20-step time limit is to the learners' targets: "bootstrap" (default; partial-
-    episode bootstrapping, Pardo et al. 2018, "Time Limits in Reinforcement Learning": the
-    observations carry no time, so the limit is not part of the state and values are those of
-    the endless task) or "terminal" (the last step's target stops there, as in implementations
-    that treat a time-out as an end; the values are then of a horizon the observation cannot
-    see). A probe of SAC's decline on PushEnv-A (README, "Paper-budget spot check")."""
+    time_limit: Literal["bootstrap", "terminal"] = "terminal"
+    """What the 20-step time limit is to the learners' targets. "terminal" (default): the last
+    step's target stops there. Paper, "Experiments": "each episode terminates after 20 steps";
+    and measured (PushEnv-A, SAC, seed 0, paper budget): bootstrapping, SAC peaked at 0.68 at 170k
+    and fell to 0.0-0.43 from 190k on, its critic loss 20-fold up, while with a terminal limit it
+    returned 0.84-1.24 at every evaluation from 110k to 310k (README, "Paper-budget spot
+    check"). "bootstrap": partial-episode bootstrapping (Pardo et al. 2018, "Time Limits in
+    Reinforcement Learning"), the values of the endless task, which these observations (no
+    time in them) cannot tell apart from the 20-step one."""
     finetune_skills: bool = True
     """Finetune the skill policies on the target reward (paper, "Background"); off: frozen skills."""
 

@@ -134,6 +134,7 @@ class _Capture:
         obs = timestep.observation
         self.obs.append(np.concatenate([np.asarray(obs[k], np.float64).ravel()
                                         for k in self.obs_keys]))
+        self.env.task.pose_arm(self.env.physics)    # the arm is posed for the eye only
         state = np.empty(self.state_size)
         mujoco.mj_getState(self.model, self.data, state, schema.STATE_SPEC)
         self.states.append(state)
