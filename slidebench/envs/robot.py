@@ -75,6 +75,8 @@ IK_TOLERANCE = 1e-4                     # m, and rad
 
 # Electric parallel gripper (our dimensions, close to Rethink's standard gripper).
 GRIPPER_BASE_HALF = (0.025, 0.045, 0.02)
+GRIPPER_BASE_MASS = 0.3
+PAD_MASS = 0.05
 FINGER_HALF = (0.012, 0.006, 0.03)      # x (width), y (thickness), z (half length)
 FINGER_TRAVEL = 0.04                    # each finger slides this far from the closed position
 FINGER_GAP_CLOSED = 0.002               # half-gap between the fingers when closed
@@ -131,7 +133,7 @@ class Sawyer(composer.Entity):
         self._hand_joints = [
             carriage.add("joint", name=f"hand_{a}", type="slide", axis=axis, limited=False)
             for a, axis in zip(HAND_AXES, np.eye(3).tolist(), strict=True)]
-        carriage.add("inertial", pos=(0, 0, 0), mass=HAND_MASS - 0.3 - 2 * 0.05,
+        carriage.add("inertial", pos=(0, 0, 0), mass=HAND_MASS - GRIPPER_BASE_MASS - 2 * PAD_MASS,
                      diaginertia=(1e-3, 1e-3, 1e-3))
         self._carriage = carriage
         self._hand = carriage.add("body", name="hand", quat=HAND_DOWN, gravcomp=1)
@@ -146,7 +148,7 @@ class Sawyer(composer.Entity):
             for j in self._hand_joints]
         hand = self._hand
         hand.add("geom", name="gripper_base", type="box", size=GRIPPER_BASE_HALF,
-                 pos=(0, 0, GRIPPER_BASE_HALF[2]), mass=0.3, contype=1, conaffinity=1,
+                 pos=(0, 0, GRIPPER_BASE_HALF[2]), mass=GRIPPER_BASE_MASS, contype=1, conaffinity=1,
                  solref=objs.CONTACT_SOLREF, solimp=objs.CONTACT_SOLIMP, rgba=(0.15, 0.15, 0.15, 1))
         finger_z = 2 * GRIPPER_BASE_HALF[2] + FINGER_HALF[2]
         # Welded fingers fill the closed gap: each pad reaches the centre plane, its outer face
@@ -169,7 +171,7 @@ class Sawyer(composer.Entity):
                     # its travel by the hand's controller.
                     solreflimit=objs.CONTACT_SOLREF, solimplimit=(0.99, 0.999, 0.001)))
             self._finger_geoms.append(finger.add(
-                "geom", name=f"{side}_finger_pad", type="box", size=pad, mass=0.05,
+                "geom", name=f"{side}_finger_pad", type="box", size=pad, mass=PAD_MASS,
                 contype=1, conaffinity=1, friction=(1.5, 0.01, 0.001), condim=4,
                 solref=objs.CONTACT_SOLREF, solimp=objs.CONTACT_SOLIMP, rgba=(0.3, 0.3, 0.3, 1)))
         self._tip_site = hand.add("site", name="tip", pos=(0, 0, TIP_BELOW_HAND), size=(0.005,),
