@@ -80,6 +80,14 @@ PAD_MASS = 0.05
 FINGER_HALF = (0.012, 0.006, 0.03)      # x (width), y (thickness), z (half length)
 FINGER_TRAVEL = 0.04                    # each finger slides this far from the closed position
 FINGER_GAP_CLOSED = 0.002               # half-gap between the fingers when closed
+# The finger drive's reflected inertia (kg) and damping (N s/m), our choices (session 12): a light
+# finger (0.01 kg armature) squeezing a light object made a soft contact of tiny effective mass, and
+# TidyEnv's grasps pressed objects 7.5 mm into the pads (per 5 ms step, 40 oracle episodes; once a
+# collider normal flip then threw the hand up at 1.7 m/s); at 0.5 kg, with the damping raised to
+# keep the closing motion from ringing (damping ratio ~0.4 with kp 300), at most 4.2 mm on every
+# TidyEnv target and the family, oracle returns unchanged.
+FINGER_ARMATURE = 0.5
+FINGER_DAMPING = 10.0
 TIP_BELOW_HAND = 2 * GRIPPER_BASE_HALF[2] + 2 * FINGER_HALF[2]
 
 
@@ -166,7 +174,7 @@ class Sawyer(composer.Entity):
             if actuated_fingers:
                 self._fingers.append(finger.add(
                     "joint", name=f"{side}_finger_slide", type="slide", axis=(0, sign, 0),
-                    range=(0.0, FINGER_TRAVEL), damping=5.0, armature=0.01,
+                    range=(0.0, FINGER_TRAVEL), damping=FINGER_DAMPING, armature=FINGER_ARMATURE,
                     # A stiff, hard limit: a finger caught on a rack must not be pulled out of
                     # its travel by the hand's controller.
                     solreflimit=objs.CONTACT_SOLREF, solimplimit=(0.99, 0.999, 0.001)))
