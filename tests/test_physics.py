@@ -126,3 +126,58 @@ def test_a_collision_in_a_chunks_last_substep_is_seen_in_that_chunk() -> None:
     mujoco.mj_step(m, d, 1)                                 # a chunk whose last substep crosses
     task.after_chunk(m, d)
     assert task._collided
+
+
+@pytest.mark.parametrize("family", ["PushEnv", "TidyEnv"])
+def test_the_hand_follows_its_path_in_free_space(family: str) -> None:
+    # The controller feeds the path's velocity and acceleration forward (tabletop.Motion): above
+    # the objects the fingertip ends every step on its target and never outruns the cosine
+    # profile's 0.79 m/s peak. The weld before lagged and, bounded, let the arm run away.
+    env = slidebench.make_env(family, seed=1)
+    rng = np.random.default_rng(1)
+    task = env.task
+    env.reset()
+    ws = task.workspace
+    height = 0.13 if family == "PushEnv" else 0.32     # above the objects (and TidyEnv's racks)
+    speeds: list[float] = []
+    after = task.after_chunk
+
+    def watch(m, d) -> None:
+        after(m, d)
+        speeds.append(float(np.linalg.norm(d.qvel[task._hand_dof])))
+
+    task.after_chunk = watch
+    for _ in range(20):
+        action = ws.to_action(np.array([*rng.uniform(ws.low[:2], ws.high[:2]), height]))
+        if task.actuated_fingers:
+            action = np.append(action, 0.0)
+        ts = env.step(action)
+        tip = env.physics.data.ptr.site_xpos[task._ids["tip"]]
+        assert np.linalg.norm(tip - task._target) < 1e-3
+        if ts.last():
+            env.reset()
+    assert max(speeds) <= 0.8
+
+
+def test_a_blocked_hand_presses_with_at_most_its_force_limit() -> None:
+    # Whatever the command, the hand's actuators clamp at robot.HAND_FORCE_LIMIT per axis, so a
+    # set point held far below the table presses the gripper onto it with no more than that.
+    import mujoco
+
+    from slidebench.envs.robot import HAND_FORCE_LIMIT
+
+    env = slidebench.make_env("PushEnv-B", seed=0)
+    env.reset()
+    task = env.task
+    m, d = env.physics.model.ptr, env.physics.data.ptr
+    table = m.geom("table_top").id
+    gripper = set(env.physics.bind(task.robot.collision_geoms).element_id.tolist())
+    hand_set_point(m, d, np.array([0.25, 0.25, -0.3 - task.home[2]]))   # clear of the objects
+    mujoco.mj_step(m, d, 400)
+    force, f = 0.0, np.zeros(6)
+    for i in range(d.ncon):
+        pair = {int(d.contact[i].geom1), int(d.contact[i].geom2)}
+        if table in pair and pair & gripper:
+            mujoco.mj_contactForce(m, d, i, f)
+            force += f[0]
+    assert 0.9 * HAND_FORCE_LIMIT < force <= HAND_FORCE_LIMIT * 1.02
