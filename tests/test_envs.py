@@ -177,7 +177,7 @@ def test_table_collision_terminates_with_discount_zero(name: str) -> None:
 @pytest.mark.parametrize("family", FAMILIES)
 def test_the_workspace_floor_keeps_full_downward_actions_off_the_table(family: str) -> None:
     # Issue 15: with the floor 1 cm below the table, z = -1 ended an episode at no cost and SLIDE's
-    # skills learned to do it. Now the lowest target is above the table and the lead-bounded hand
+    # skills learned to do it. Now the lowest target is above the table and the force-limited hand
     # does not overshoot into it, even when every action drives down at full stroke.
     env = slidebench.make_env(family, seed=0)
     rng = np.random.default_rng(0)

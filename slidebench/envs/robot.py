@@ -162,7 +162,7 @@ class Sawyer(composer.Entity):
         # Welded fingers fill the closed gap: each pad reaches the centre plane, its outer face
         # where an actuated finger's is. Through a 4 mm slot between welded pads a box's vertical
         # edge wedged in and was carried up and dropped (issue 14: a PushEnv-family oracle box
-        # lifted 10 cm, falling at 1.39 m/s); the pads share the hand's weld, so they never collide.
+        # lifted 10 cm, falling at 1.39 m/s); both pads are the hand's own bodies, so they never collide.
         pad = FINGER_HALF if actuated_fingers else (
             FINGER_HALF[0], FINGER_HALF[1] + FINGER_GAP_CLOSED / 2, FINGER_HALF[2])
         gap = FINGER_GAP_CLOSED if actuated_fingers else 0.0

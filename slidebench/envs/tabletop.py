@@ -205,8 +205,9 @@ class TabletopTask(composer.Task, abc.ABC):
         self._tip = 0
         self._hand_act = slice(0, 0)
         self._hand_qpos = self._hand_dof = np.zeros(0, dtype=int)
+        self._act = slice(0, 0)                 # the set points' entries in d.act
         self._feedforward = (0.0, 0.0, 0.0)     # the set point's lead per unit path velocity and
-                                                # acceleration, and k x margin; from the model
+                                                # acceleration (from the model), and the margin
         self.set_timesteps(control_timestep=motion.timestep * motion.substeps,
                            physics_timestep=motion.timestep)
         self._observables = {

@@ -40,7 +40,7 @@ TOPICS = (EPISODE_TOPIC, STEP_TOPIC, SCENE_TOPIC, TF_TOPIC)
 
 # What `mj_getState` stores per step: time, qpos, qvel, act, history and plugin state (MuJoCo's
 # "full physics"), plus the inputs that move the scene without being physics state: the actuator
-# controls and the mocap bodies (the hand target and the destination markers). The applied-force
+# controls (the hand's and the fingers') and the mocap bodies (the destination markers). The applied-force
 # fields (qfrc/xfrc_applied, 240 numbers here) are always zero in these tasks and are left out.
 STATE_SPEC = int(mujoco.mjtState.mjSTATE_FULLPHYSICS | mujoco.mjtState.mjSTATE_CTRL
                  | mujoco.mjtState.mjSTATE_MOCAP_POS | mujoco.mjtState.mjSTATE_MOCAP_QUAT)
