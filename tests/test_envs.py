@@ -639,6 +639,36 @@ def test_oracle_solves_targets_clearly_better_than_random(name: str) -> None:
     assert oracle_mean - random_mean >= ORACLE_MIN_MARGIN, (oracle_returns, random_returns)
 
 
+
+class _GoalsAtTheCentre:
+    """A PushEnv task seen through a goal-blind belief: every goal at the centre of the goal
+    range (the point nearest, on average, to a goal drawn uniformly from it)."""
+
+    def __init__(self, task: Any) -> None:
+        self._task = task
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._task, name)
+
+    def goals(self, params: Any = None) -> dict[str, tuple[np.ndarray, float]]:
+        return {c: (np.zeros(2), r) for c, (_, r) in self._task.goals(params).items()}
+
+
+def test_pushenv_pays_a_goal_blind_pusher_on_average() -> None:
+    # Whether a skill that cannot see the goal has anything to learn before g concentrates its
+    # goals: on tasks drawn from Uniform(W), the oracle pushing every object towards the goal
+    # range's centre earned +0.73 per episode (80 episodes, se 0.055; the true oracle 1.65,
+    # random actions -0.05). So avoiding the objects, which SLIDE's K = 64 skills learn, is a
+    # local optimum of the reward, not its optimum.
+    from slidebench.envs.push import PushOracle
+
+    env = slidebench.make_env("PushEnv", seed=0)
+    policy = PushOracle(_GoalsAtTheCentre(env.task))
+    returns = [sum(ts.reward for ts in run_episode(env, policy)[1:]) for _ in range(24)]
+    assert float(np.mean(returns)) >= 0.3, returns
+    assert float(np.mean(np.array(returns) > 0)) >= 0.75, returns
+
+
 SPEC_EDITS = [
     (("low: 0.02, high: 0.035", "low: 0.02, hihg: 0.035", 1),
      r"tasks/push_env.yaml: parameter 3 'object0_size': unknown key\(s\) 'hihg'; allowed: name"),
