@@ -159,9 +159,9 @@ SPOTCHECK = Path("results/paper/spotcheck")
 SPOTCHECK_OUT = "paper/spotcheck"
 
 
-def spotcheck_pretrainings() -> list[str]:
-    """The spot check's committed SLIDE pre-training runs (those with their skills.pt)."""
-    return sorted(p.parent.as_posix() for p in SPOTCHECK.glob("slide/*/*/seed*/skills.pt"))
+def spotcheck_pretrainings(method: str) -> list[str]:
+    """The spot check's committed pre-training runs of `method` (those with their skills.pt)."""
+    return sorted(p.parent.as_posix() for p in SPOTCHECK.glob(f"{method}/*/*/seed*/skills.pt"))
 
 
 def spotcheck_has_evaluations() -> bool:
@@ -174,15 +174,18 @@ def figures(session: nox.Session) -> None:
     """Redraw every figure, the statistics and paper/REPORT.md from the committed results
     (results/mini-legacy: runs of an older code version, see README; `-- --results results/mini`
     for a fresh laptop-scale reproduction's), and the paper-budget spot check's figures from
-    results/paper/spotcheck: each pre-training's figure, Fig. 5 from their last recordings, the
-    target runs' curves against the oracle, and the scale=lab choice once every spot-check run is
-    complete."""
+    results/paper/spotcheck: each pre-training's figure (Uniform's in paper/spotcheck/uniform),
+    Fig. 5 from SLIDE's last recordings, the target runs' curves against the oracle, and the
+    scale=lab choice once every spot-check run is complete."""
     install(session)
-    runs = spotcheck_pretrainings()
+    runs = spotcheck_pretrainings("slide")
     if runs:
         shared_run(session, *FIGURES, "pretraining", *runs, "--out", SPOTCHECK_OUT)
         shared_run(session, *FIGURES, "fig5", *runs, "--out", SPOTCHECK_OUT)
         shared_run(session, *FIGURES, "budget", success_codes=[0, 1])
+    uniform = spotcheck_pretrainings("uniform")    # the same figure, to set SLIDE's beside
+    if uniform:
+        shared_run(session, *FIGURES, "pretraining", *uniform, "--out", f"{SPOTCHECK_OUT}/uniform")
     if spotcheck_has_evaluations():
         shared_run(session, *FIGURES, "curves", SPOTCHECK.as_posix(), "--out", SPOTCHECK_OUT)
     shared_run(session, *FIGURES, "all", "--results", "results/mini-legacy", "--out", "paper",

@@ -20,7 +20,7 @@ import yaml
 
 from slidebench.envs.spec import task_space
 from slidebench.figures import __main__ as cli
-from slidebench.figures import pretraining
+from slidebench.figures import pretraining, spotcheck
 from slidebench.learners.generator import TaskGenerator, max_entropy
 from slidebench.run import run
 
@@ -79,6 +79,8 @@ def test_a_slide_run_gets_its_figure_and_a_consistent_summary(tmp_path: Path, ru
     k = max(1, len(paid) // 10)
     assert summary["rewarded_share"] == {"first": pytest.approx(np.mean(paid[:k])),
                                          "last": pytest.approx(np.mean(paid[-k:]))}
+    lines = "\n".join(spotcheck.pretraining_lines(summary, "PushEnv"))
+    assert f"generator H(w|z): mean {summary['last_bin']['generator/entropy']:.2f} nats" in lines
 
     dists, _ = pretraining.load_generator(pretraining.read_run(path))
     for probs in dists.probs.values():
@@ -94,6 +96,11 @@ def test_a_uniform_run_shows_the_uniform_for_every_skill(tmp_path: Path, run_con
     summary = drawn(tiny_run(run_config, tmp_path / "uniform", "uniform"))
     check_uniform_reference(summary)
     assert summary["generator"] == "uniform"
+    # REPORT.md's spot-check lines: no generator to report, the rewarded share as for SLIDE
+    lines = "\n".join(spotcheck.pretraining_lines(summary, "PushEnv"))
+    assert "no generator: every skill's tasks from Uniform(W), H(w|z) at the family maximum 12.19" \
+        in lines
+    assert f"{summary['rewarded_share']['last']:.1%} of the last 10%" in lines
     for skill in summary["skills"]:
         assert skill["entropy"] == pytest.approx(max_entropy(SPACE))
         for name, max_p in skill["max_p"].items():

@@ -82,16 +82,23 @@ def pretraining_lines(summary: Mapping[str, Any], family: str) -> list[str]:
     chance = 1.0 / summary["n_skills"]
     held = last.get("discriminator/heldout_accuracy", float("nan"))
     cats, goals = conc.get("object categories", {}), conc.get("goal locations", {})
-    lines = [f"**{summary['method']} on {family}** ({summary['source']}):",
-             f"- generator H(w|z): mean {last['generator/entropy']:.2f} nats over skills (per skill "
-             f"{summary['entropy']['min']:.2f} to {summary['entropy']['max']:.2f}) against the "
-             f"target H̄ = {summary['target_entropy']:g} and the family maximum "
-             f"{summary['max_entropy']:.2f}; generator α {last['generator/alpha']:.3f}",
+    if "generator/entropy" in last:
+        generator = (f"- generator H(w|z): mean {last['generator/entropy']:.2f} nats over skills "
+                     f"(per skill {summary['entropy']['min']:.2f} to {summary['entropy']['max']:.2f})"
+                     f" against the target H̄ = {summary['target_entropy']:g} and the family "
+                     f"maximum {summary['max_entropy']:.2f}; generator α {last['generator/alpha']:.3f}")
+    else:
+        generator = (f"- no generator: every skill's tasks from Uniform(W), H(w|z) at the family "
+                     f"maximum {summary['max_entropy']:.2f}")
+    rewarded = summary["rewarded_share"]
+    lines = [f"**{summary['method']} on {family}** ({summary['source']}):", generator,
              f"- held-out discriminator accuracy {held:.3f} against chance 1/K = {chance:.4f} "
              f"({held / chance:.1f}x chance; training batch {last['discriminator/accuracy']:.3f})",
              f"- skills' SAC α {last['skill/alpha']:.1e}, policy entropy {last['skill/entropy']:.2f}",
              f"- feasibility: mean episode return {last['return']:.4f} over the last 1% of "
-             "pre-training"]
+             "pre-training",
+             f"- episodes that earned any reward: {rewarded['first']:.1%} of the first 10%, "
+             f"{rewarded['last']:.1%} of the last 10% (whether the skills touch the objects)"]
     sac = summary.get("skill_sac") or {}
     if sac:
         lines.append(f"- skills' SAC over the run: α between {sac['alpha_min']:.1e} and "
