@@ -639,7 +639,6 @@ def test_oracle_solves_targets_clearly_better_than_random(name: str) -> None:
     assert oracle_mean - random_mean >= ORACLE_MIN_MARGIN, (oracle_returns, random_returns)
 
 
-
 class _GoalsAtTheCentre:
     """A PushEnv task seen through a goal-blind belief: every goal at the centre of the goal
     range (the point nearest, on average, to a goal drawn uniformly from it)."""
@@ -651,7 +650,10 @@ class _GoalsAtTheCentre:
         return getattr(self._task, name)
 
     def goals(self, params: Any = None) -> dict[str, tuple[np.ndarray, float]]:
-        return {c: (np.zeros(2), r) for c, (_, r) in self._task.goals(params).items()}
+        space = slidebench.task_space("PushEnv")
+        return {c: (np.array([(space[f"{c}_goal_{axis}"].low + space[f"{c}_goal_{axis}"].high) / 2
+                              for axis in "xy"]), r)
+                for c, (_, r) in self._task.goals(params).items()}
 
 
 def test_pushenv_pays_a_goal_blind_pusher_on_average() -> None:

@@ -82,7 +82,7 @@ def pretraining_lines(summary: Mapping[str, Any], family: str) -> list[str]:
     chance = 1.0 / summary["n_skills"]
     held = last.get("discriminator/heldout_accuracy", float("nan"))
     cats, goals = conc.get("object categories", {}), conc.get("goal locations", {})
-    if "generator/entropy" in last:
+    if summary["generator"] != "uniform":
         generator = (f"- generator H(w|z): mean {last['generator/entropy']:.2f} nats over skills "
                      f"(per skill {summary['entropy']['min']:.2f} to {summary['entropy']['max']:.2f})"
                      f" against the target H̄ = {summary['target_entropy']:g} and the family "
