@@ -160,8 +160,9 @@ def test_metrics_drop_a_cut_off_last_line_and_bin_by_one_percent(tmp_path: Path)
     frame = pretraining.read_metrics(path)
     assert len(frame) == 200 and set(frame["phase"]) == {"pretrain"}
     trend = pretraining.binned(frame)                 # 4000 iterations: bins of 40, two rows each
-    assert len(trend) == 101 and trend["return"].iloc[1] == pytest.approx(1.5)
-    assert trend["rewarded"].iloc[0] == 0 and (trend["rewarded"].iloc[1:] == 1).all()
+    assert len(trend) == 100 and trend["return"].iloc[1] == pytest.approx(2.5)
+    assert trend["return"].iloc[-1] == pytest.approx(198.5)   # the last episode is no bin of its own
+    assert trend["rewarded"].iloc[0] == 0.5 and (trend["rewarded"].iloc[1:] == 1).all()
     assert trend["skill/alpha"].isna().sum() == 50      # NaN only where nothing was logged
 
 

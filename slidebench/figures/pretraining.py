@@ -129,11 +129,14 @@ def read_run(path: Path) -> PretrainingRun:
 
 def binned(frame: pd.DataFrame, fraction: float = BIN_FRACTION) -> pd.DataFrame:
     """Means of every numeric column over bins of `fraction` of the logged iterations (at least
-    one iteration wide); `iteration` becomes each bin's mean iteration. NaNs (a metric not yet
-    logged, e.g. SAC's before its warmup) are skipped, so a bin is NaN only where none was."""
+    one iteration wide); `iteration` becomes each bin's mean iteration. An episode is logged at
+    its last iteration, so bin k holds iterations (k w, (k + 1) w]: the run's last episode falls
+    in the last full bin instead of a bin of its own. NaNs (a metric not yet logged, e.g. SAC's
+    before its warmup) are skipped, so a bin is NaN only where none was."""
     width = max(1, math.ceil(float(frame["iteration"].max()) * fraction))
     numeric = frame.select_dtypes("number")
-    return numeric.groupby(numeric["iteration"] // width).mean().reset_index(drop=True)
+    bins = ((numeric["iteration"] - 1) // width).clip(lower=0)
+    return numeric.groupby(bins).mean().reset_index(drop=True)
 
 
 # --------------------------------------------------------------------------- the generator
