@@ -79,8 +79,13 @@ def test_a_slide_run_gets_its_figure_and_a_consistent_summary(tmp_path: Path, ru
     k = max(1, len(paid) // 10)
     assert summary["rewarded_share"] == {"first": pytest.approx(np.mean(paid[:k])),
                                          "last": pytest.approx(np.mean(paid[-k:]))}
+    # the end-of-run numbers are means over the last tenth of the iterations, not one episode's
+    pre = [r for r in rows if r["phase"] == "pretrain"]
+    width = math.ceil(pre[-1]["iteration"] * pretraining.TAIL_FRACTION)
+    tail = [r["return"] for r in pre if r["iteration"] > pre[-1]["iteration"] - width]
+    assert tail and summary["tail"]["return"] == pytest.approx(np.mean(tail))
     lines = "\n".join(spotcheck.pretraining_lines(summary, "PushEnv"))
-    assert f"generator H(w|z): mean {summary['last_bin']['generator/entropy']:.2f} nats" in lines
+    assert f"generator H(w|z): mean {summary['tail']['generator/entropy']:.2f} nats" in lines
 
     dists, _ = pretraining.load_generator(pretraining.read_run(path))
     for probs in dists.probs.values():
@@ -162,6 +167,8 @@ def test_metrics_drop_a_cut_off_last_line_and_bin_by_one_percent(tmp_path: Path)
     trend = pretraining.binned(frame)                 # 4000 iterations: bins of 40, two rows each
     assert len(trend) == 100 and trend["return"].iloc[1] == pytest.approx(2.5)
     assert trend["return"].iloc[-1] == pytest.approx(198.5)   # the last episode is no bin of its own
+    tail = pretraining.binned(frame, pretraining.TAIL_FRACTION)   # the summary's end: 20 rows
+    assert len(tail) == 10 and tail["return"].iloc[-1] == pytest.approx(189.5)
     assert trend["rewarded"].iloc[0] == 0.5 and (trend["rewarded"].iloc[1:] == 1).all()
     assert trend["skill/alpha"].isna().sum() == 50      # NaN only where nothing was logged
 

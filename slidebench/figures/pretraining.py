@@ -51,6 +51,9 @@ from slidebench.run import load_checkpoint
 
 NAME = "pretraining"
 BIN_FRACTION = 0.01                # trends: means over bins of 1% of the logged iterations
+TAIL_FRACTION = 0.1
+"""The end of a run, for the summary's numbers: its last tenth (our choice: per-episode estimates
+such as q's held-out accuracy on one batch swing by half their value between 1% bins)."""
 UNIFORM_STD = 1.0 / math.sqrt(12)  # std of Uniform[0, 1]: a continuous parameter's, per unit range
 # The parameter groups of the headline question, by name suffix (both families' spellings):
 # PushEnv places goals by continuous x/y, TidyEnv by a categorical destination per category.
@@ -251,7 +254,7 @@ def concentration(dists: SkillDistributions, names: Sequence[str]) -> dict[str, 
     return out
 
 
-def episode_lengths(metrics: pd.DataFrame, fraction: float = 0.1) -> dict[str, float]:
+def episode_lengths(metrics: pd.DataFrame, fraction: float = TAIL_FRACTION) -> dict[str, float]:
     """Mean episode length in steps over the first and the last `fraction` of the logged
     episodes. Each row is logged at an episode's end, so the step between consecutive rows'
     iterations is that episode's length; under the horizon means episodes ended early (a table
@@ -281,10 +284,10 @@ def sac_health(metrics: pd.DataFrame) -> dict[str, float]:
 
 
 def summary(run: PretrainingRun, dists: SkillDistributions, source: str) -> dict[str, Any]:
-    """The figure's numbers: the run, the trends' last bin, per skill and per parameter the
+    """The figure's numbers: the run, the trends' means over its last tenth, per skill and per parameter the
     generator at the end, and the headline concentration per GROUPS entry."""
     space, ref = dists.space, uniform(dists.space)
-    last = binned(run.metrics).iloc[-1]
+    tail = binned(run.metrics, TAIL_FRACTION).iloc[-1]
     skills = []
     for z in range(dists.n_skills):
         skill: dict[str, Any] = {"z": z, "entropy": float(dists.entropy[z])}
@@ -306,12 +309,12 @@ def summary(run: PretrainingRun, dists: SkillDistributions, source: str) -> dict
     groups = {g: [p.name for p in space.parameters if group_of(p.name) == g] for g in GROUPS}
     return {
         "episode_length": episode_lengths(run.metrics),
-        "rewarded_share": first_and_last(run.metrics["rewarded"].to_numpy(), 0.1),
+        "rewarded_share": first_and_last(run.metrics["rewarded"].to_numpy(), TAIL_FRACTION),
         "skill_sac": sac_health(run.metrics),
         "run_dir": str(run.path), "family": run.family, "method": run.method,
         "generator": run.generator, "source": source, "n_skills": run.n_skills,
         "target_entropy": run.target_entropy, "max_entropy": max_entropy(space),
-        "last_bin": {k: float(last[k]) for k in last.index if np.isfinite(last[k])},
+        "tail": {k: float(tail[k]) for k in tail.index if np.isfinite(tail[k])},
         "entropy": {"mean": float(dists.entropy.mean()), "min": float(dists.entropy.min()),
                     "max": float(dists.entropy.max())},
         "concentration": {g: {"parameters": names, **concentration(dists, names)}

@@ -78,25 +78,26 @@ def run_table(folder: Path) -> pd.DataFrame:
 
 def pretraining_lines(summary: Mapping[str, Any], family: str) -> list[str]:
     """What one pre-training learned, in sentences with their numbers (from `pretraining.summary`)."""
-    last, conc = summary["last_bin"], summary["concentration"]
+    last, conc = summary["tail"], summary["concentration"]
     chance = 1.0 / summary["n_skills"]
     held = last.get("discriminator/heldout_accuracy", float("nan"))
     cats, goals = conc.get("object categories", {}), conc.get("goal locations", {})
     if summary["generator"] != "uniform":
         generator = (f"- generator H(w|z): mean {last['generator/entropy']:.2f} nats over skills "
-                     f"(per skill {summary['entropy']['min']:.2f} to {summary['entropy']['max']:.2f})"
+                     f"(per skill at the end {summary['entropy']['min']:.2f} to "
+                     f"{summary['entropy']['max']:.2f})"
                      f" against the target H̄ = {summary['target_entropy']:g} and the family "
                      f"maximum {summary['max_entropy']:.2f}; generator α {last['generator/alpha']:.3f}")
     else:
         generator = (f"- no generator: every skill's tasks from Uniform(W), H(w|z) at the family "
                      f"maximum {summary['max_entropy']:.2f}")
     rewarded = summary["rewarded_share"]
-    lines = [f"**{summary['method']} on {family}** ({summary['source']}):", generator,
+    lines = [f"**{summary['method']} on {family}** ({summary['source']}; means over the last 10% "
+             "of pre-training unless said):", generator,
              f"- held-out discriminator accuracy {held:.3f} against chance 1/K = {chance:.4f} "
              f"({held / chance:.1f}x chance; training batch {last['discriminator/accuracy']:.3f})",
              f"- skills' SAC α {last['skill/alpha']:.1e}, policy entropy {last['skill/entropy']:.2f}",
-             f"- feasibility: mean episode return {last['return']:.4f} over the last 1% of "
-             "pre-training",
+             f"- feasibility: mean episode return {last['return']:.4f}",
              f"- episodes that earned any reward: {rewarded['first']:.1%} of the first 10%, "
              f"{rewarded['last']:.1%} of the last 10% (whether the skills touch the objects)"]
     sac = summary.get("skill_sac") or {}
