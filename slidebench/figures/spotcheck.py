@@ -99,7 +99,7 @@ def pretraining_lines(summary: Mapping[str, Any], family: str) -> list[str]:
              f"- skills' SAC α {last['skill/alpha']:.1e}, policy entropy {last['skill/entropy']:.2f}",
              f"- feasibility: mean episode return {last['return']:.4f}",
              f"- episodes that earned any reward: {rewarded['first']:.1%} of the first 10%, "
-             f"{rewarded['last']:.1%} of the last 10% (whether the skills touch the objects)"]
+             f"{rewarded['last']:.1%} of the last 10%"]
     sac = summary.get("skill_sac") or {}
     if sac:
         lines.append(f"- skills' SAC over the run: α between {sac['alpha_min']:.1e} and "
