@@ -347,6 +347,7 @@ def plot_lines(ax: Axes, trend: pd.DataFrame, columns: dict[str, str]) -> bool:
     if not drawn:
         ax.text(0.5, 0.5, "not logged by this run", ha="center", va="center",
                 transform=ax.transAxes, color="0.4")
+        ax.set_xlim(0, float(trend["iteration"].max()))   # the run's span, as the other panels
     return drawn
 
 
