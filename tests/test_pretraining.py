@@ -79,7 +79,7 @@ def test_a_slide_run_gets_its_figure_and_a_consistent_summary(tmp_path: Path, ru
     k = max(1, len(paid) // 10)
     assert summary["rewarded_share"] == {"first": pytest.approx(np.mean(paid[:k])),
                                          "last": pytest.approx(np.mean(paid[-k:]))}
-    # the end-of-run numbers are means over the last tenth of the iterations, not one episode's
+    # the end-of-run numbers are means over the last tenth of the iterations
     pre = [r for r in rows if r["phase"] == "pretrain"]
     width = math.ceil(pre[-1]["iteration"] * pretraining.TAIL_FRACTION)
     tail = [r["return"] for r in pre if r["iteration"] > pre[-1]["iteration"] - width]

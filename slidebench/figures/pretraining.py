@@ -284,8 +284,8 @@ def sac_health(metrics: pd.DataFrame) -> dict[str, float]:
 
 
 def summary(run: PretrainingRun, dists: SkillDistributions, source: str) -> dict[str, Any]:
-    """The figure's numbers: the run, the trends' means over its last tenth, per skill and per parameter the
-    generator at the end, and the headline concentration per GROUPS entry."""
+    """The figure's numbers: the run, the trends' means over its last TAIL_FRACTION, per skill
+    and per parameter the generator at the end, and the headline concentration per GROUPS entry."""
     space, ref = dists.space, uniform(dists.space)
     tail = binned(run.metrics, TAIL_FRACTION).iloc[-1]
     skills = []

@@ -78,28 +78,29 @@ def run_table(folder: Path) -> pd.DataFrame:
 
 def pretraining_lines(summary: Mapping[str, Any], family: str) -> list[str]:
     """What one pre-training learned, in sentences with their numbers (from `pretraining.summary`)."""
-    last, conc = summary["tail"], summary["concentration"]
+    tail, conc = summary["tail"], summary["concentration"]
+    tenth = f"{pretraining.TAIL_FRACTION:.0%}"
     chance = 1.0 / summary["n_skills"]
-    held = last.get("discriminator/heldout_accuracy", float("nan"))
+    held = tail.get("discriminator/heldout_accuracy", float("nan"))
     cats, goals = conc.get("object categories", {}), conc.get("goal locations", {})
     if summary["generator"] != "uniform":
-        generator = (f"- generator H(w|z): mean {last['generator/entropy']:.2f} nats over skills "
+        generator = (f"- generator H(w|z): mean {tail['generator/entropy']:.2f} nats over skills "
                      f"(per skill at the end {summary['entropy']['min']:.2f} to "
                      f"{summary['entropy']['max']:.2f})"
                      f" against the target H̄ = {summary['target_entropy']:g} and the family "
-                     f"maximum {summary['max_entropy']:.2f}; generator α {last['generator/alpha']:.3f}")
+                     f"maximum {summary['max_entropy']:.2f}; generator α {tail['generator/alpha']:.3f}")
     else:
         generator = (f"- no generator: every skill's tasks from Uniform(W), H(w|z) at the family "
                      f"maximum {summary['max_entropy']:.2f}")
     rewarded = summary["rewarded_share"]
-    lines = [f"**{summary['method']} on {family}** ({summary['source']}; means over the last 10% "
-             "of pre-training unless said):", generator,
+    lines = [f"**{summary['method']} on {family}** ({summary['source']}; means over the last "
+             f"{tenth} of pre-training unless said):", generator,
              f"- held-out discriminator accuracy {held:.3f} against chance 1/K = {chance:.4f} "
-             f"({held / chance:.1f}x chance; training batch {last['discriminator/accuracy']:.3f})",
-             f"- skills' SAC α {last['skill/alpha']:.1e}, policy entropy {last['skill/entropy']:.2f}",
-             f"- feasibility: mean episode return {last['return']:.4f}",
-             f"- episodes that earned any reward: {rewarded['first']:.1%} of the first 10%, "
-             f"{rewarded['last']:.1%} of the last 10%"]
+             f"({held / chance:.1f}x chance; training batch {tail['discriminator/accuracy']:.3f})",
+             f"- skills' SAC α {tail['skill/alpha']:.1e}, policy entropy {tail['skill/entropy']:.2f}",
+             f"- feasibility: mean episode return {tail['return']:.4f}",
+             f"- episodes that earned any reward: {rewarded['first']:.1%} of the first {tenth}, "
+             f"{rewarded['last']:.1%} of the last {tenth}"]
     sac = summary.get("skill_sac") or {}
     if sac:
         lines.append(f"- skills' SAC over the run: α between {sac['alpha_min']:.1e} and "
@@ -108,9 +109,9 @@ def pretraining_lines(summary: Mapping[str, Any], family: str) -> list[str]:
                      f"{sac['critic_loss_last']:.3g}")
     if "episode_length" in summary:
         first, final = summary["episode_length"]["first"], summary["episode_length"]["last"]
-        lines.append(f"- mean episode length {first:.1f} steps over the first 10% of the episodes, "
-                     f"{final:.1f} over the last 10% (the horizon is 20; a table collision ends "
-                     "an episode early)")
+        lines.append(f"- mean episode length {first:.1f} steps over the first {tenth} of the "
+                     f"episodes, {final:.1f} over the last {tenth} (the horizon is 20; a table "
+                     "collision ends an episode early)")
     if cats:
         lines.append(f"- object categories per skill: mean max p(value | z) {cats['mean_max_p']:.2f} "
                      f"against the uniform's {cats['uniform_max_p']:.2f}; "
