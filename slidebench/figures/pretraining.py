@@ -47,6 +47,7 @@ from slidebench.envs.spec import TaskSpace, task_space
 from slidebench.figures import PROG
 from slidebench.figures.plotting import kilo, method_label, save
 from slidebench.learners.generator import TaskGenerator, TruncatedUnitNormal, max_entropy
+from slidebench.learners.partition import Partition
 from slidebench.run import load_checkpoint
 
 NAME = "pretraining"
@@ -81,7 +82,7 @@ class PretrainingRun:
     path: Path
     family: str
     method: str
-    generator: str                 # "learned" (SLIDE's g) or "uniform" (the Uniform baseline)
+    generator: str                 # "learned" (SLIDE's g), "uniform" (the Uniform baseline), "partition"
     n_skills: int
     hidden: int
     target_entropy: float
@@ -198,6 +199,22 @@ def uniform(space: TaskSpace, n_skills: int = 1) -> SkillDistributions:
         ones * max_entropy(space))
 
 
+def from_partition(space: TaskSpace, partition: Partition) -> SkillDistributions:
+    """The distributions of a hard partition's skills: one-hot on each categorical parameter,
+    uniform over each continuous one's interval (its entropy is ln(bins) below the uniform's)."""
+    modes = partition.modes
+    probs = {p.name: np.array([[float(m.values[p.name] == c) for c in p.choices] for m in modes])
+             for p in space.parameters if p.kind == "categorical"}
+    continuous = [p.name for p in space.parameters if p.kind == "continuous"]
+    mean = {name: np.array([sum(m.intervals[name]) / 2 for m in modes]) for name in continuous}
+    std = {name: np.array([(m.intervals[name][1] - m.intervals[name][0]) * UNIFORM_STD
+                           for m in modes]) for name in continuous}
+    entropy = (max_entropy(space) - sum(math.log(len(p.choices)) for p in space.parameters
+                                        if p.kind == "categorical")
+               - len(continuous) * math.log(partition.bins))
+    return SkillDistributions(space, probs, mean, std, np.full(len(modes), entropy))
+
+
 def load_generator(run: PretrainingRun) -> tuple[SkillDistributions, str]:
     """The skills' task distributions at the end of the run's pre-training, and where they came
     from (for the title): skills.pt, else checkpoint.pt (a run still going) at its iteration."""
@@ -206,21 +223,25 @@ def load_generator(run: PretrainingRun) -> tuple[SkillDistributions, str]:
         return uniform(space, run.n_skills), "tasks drawn from Uniform(W) for every skill"
     skills, checkpoint = run.path / "skills.pt", run.path / "checkpoint.pt"
     if skills.is_file():
-        state = torch.load(skills, map_location="cpu", weights_only=False)["generator"]
-        source = f"g from skills.pt (end of pre-training, iteration {run.pretrain_iters})"
+        pieces = torch.load(skills, map_location="cpu", weights_only=False)
+        source = f"from skills.pt (end of pre-training, iteration {run.pretrain_iters})"
     elif checkpoint.is_file():
         saved = load_checkpoint(checkpoint).loop
-        state, loop = saved["method"]["generator"], saved["counters"]
+        pieces, loop = saved["method"], saved["counters"]
         iteration = loop["iteration"] if loop["phase"] == "pretrain" else run.pretrain_iters
-        source = (f"g from checkpoint.pt (iteration {iteration} of {run.pretrain_iters}, "
+        source = (f"from checkpoint.pt (iteration {iteration} of {run.pretrain_iters}, "
                   "pre-training still going)" if loop["phase"] == "pretrain" else
-                  f"g from checkpoint.pt (end of pre-training, iteration {iteration})")
+                  f"from checkpoint.pt (end of pre-training, iteration {iteration})")
     else:
         raise NotAPretrainingRun(f"{run.path}: neither skills.pt nor checkpoint.pt (no "
                                  "generator saved yet)")
+    if run.generator == "partition":
+        partition = Partition(space, 0, 1, 0)
+        partition.load_state_dict(pieces["partition"])
+        return from_partition(space, partition), "a fixed mode of W per skill " + source
     generator = TaskGenerator(space, run.n_skills, run.hidden)
-    generator.load_state_dict(state["generator"])
-    return from_generator(generator), source
+    generator.load_state_dict(pieces["generator"]["generator"])
+    return from_generator(generator), "g " + source
 
 
 # --------------------------------------------------------------------------- the summary

@@ -83,12 +83,16 @@ def pretraining_lines(summary: Mapping[str, Any], family: str) -> list[str]:
     chance = 1.0 / summary["n_skills"]
     held = tail.get("discriminator/heldout_accuracy", float("nan"))
     cats, goals = conc.get("object categories", {}), conc.get("goal locations", {})
-    if summary["generator"] != "uniform":
+    if summary["generator"] == "learned":
         generator = (f"- generator H(w|z): mean {tail['generator/entropy']:.2f} nats over skills "
                      f"(per skill at the end {summary['entropy']['min']:.2f} to "
                      f"{summary['entropy']['max']:.2f})"
                      f" against the target H̄ = {summary['target_entropy']:g} and the family "
                      f"maximum {summary['max_entropy']:.2f}; generator α {tail['generator/alpha']:.3f}")
+    elif summary["generator"] == "partition":
+        generator = (f"- no generator: each skill's tasks from its own fixed mode of W (a hard "
+                     f"partition), H(w|z) {summary['entropy']['max']:.2f} against the family "
+                     f"maximum {summary['max_entropy']:.2f}")
     else:
         generator = (f"- no generator: every skill's tasks from Uniform(W), H(w|z) at the family "
                      f"maximum {summary['max_entropy']:.2f}")

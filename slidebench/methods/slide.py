@@ -17,6 +17,8 @@ on arrival also give `discriminator/heldout_accuracy`, the diversity the generat
 (chance is 1/K).
 
 `generator: uniform` replaces g by uniform sampling over W: the paper's Uniform baseline.
+`generator: partition` replaces it by a fixed mode of W per skill (a probe; see
+slidebench/learners/partition.py).
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ import torch
 from slidebench.core import EnvInfo, Episode, ParamsChoice, Phase
 from slidebench.learners.discriminator import DiscriminatorConfig, DiscriminatorLearner
 from slidebench.learners.generator import GeneratorConfig, GeneratorLearner
+from slidebench.learners.partition import Partition
 from slidebench.learners.trajectories import TrajectoryBuffer, discounted_return
 from slidebench.methods import register
 from slidebench.methods._skills import HierarchyConfig, SkillMethod, Stateful, check_n_skills
@@ -44,8 +47,14 @@ class SlideConfig(HierarchyConfig):
 
     n_skills: int = 64
     """K, the number of skills (paper, "Implementation Details": 64 skills)."""
-    generator: Literal["learned", "uniform"] = "learned"
-    """"learned": SLIDE's g(w|z); "uniform": w ~ Uniform(W) for every skill (the Uniform baseline)."""
+    generator: Literal["learned", "uniform", "partition"] = "learned"
+    """"learned": SLIDE's g(w|z); "uniform": w ~ Uniform(W) for every skill (the Uniform
+    baseline); "partition": each skill's own fixed mode of W (slidebench/learners/partition.py),
+    a probe of the skill learner on tasks that are consistent per skill from the start."""
+    partition_bins: int = 4
+    """With `generator: partition`, the sub-intervals each continuous parameter's range is cut
+    into; our choice: a quarter of each range, so PushEnv's goal cells are 11 cm squares, about
+    its largest goal region (tasks/push_env.yaml)."""
     gamma: float = 0.99
     """Discount of the feasibility term sum_t gamma^t r_t; our choice, SAC's discount."""
     episode_buffer: int = 1024
@@ -97,12 +106,21 @@ class Slide(SkillMethod):
         self.episodes = TrajectoryBuffer(self.cfg.episode_buffer, info.layout.flat_dim,
                                          info.act_dim, info.horizon)
         self.batch = self.cfg.generator_learner.batch_size
+        # the generator's seed: it is not trained when the tasks come from a partition
+        self.partition = (Partition(info.space, k, self.cfg.partition_bins, seeds[1])
+                          if self.cfg.generator == "partition" else None)
 
     def task_for(self, z: int) -> ParamsChoice:
+        if self.partition is not None:
+            return self.partition.task_for(z)
         return None if self.cfg.generator == "uniform" else self.generator.model.as_params_callable(z)
 
     def pieces(self) -> dict[str, Stateful]:
-        return {"generator": self.generator, "discriminator": self.discriminator}
+        pieces: dict[str, Stateful] = {"generator": self.generator,
+                                       "discriminator": self.discriminator}
+        if self.partition is not None:
+            pieces["partition"] = self.partition
+        return pieces
 
     def end_episode(self, episode: Episode, phase: Phase) -> dict[str, float]:
         if phase == "target":

@@ -11,7 +11,8 @@ defaults:
 
 name: slide
 n_skills: 64             # K (paper, "Implementation Details")
-generator: learned       # learned | uniform (uniform = the paper's Uniform baseline)
+generator: learned       # learned | uniform | partition (uniform = the paper's Uniform baseline; partition = a probe)
+partition_bins: 4        # generator=partition: sub-intervals per continuous parameter (our choice)
 gamma: 0.99              # discount of the feasibility term (our choice: SAC's)
 episode_buffer: 1024     # recent episodes for q's minibatches (our choice)
 generator_window: 256    # most recent episodes for g's minibatches: near-on-policy (our choice)
