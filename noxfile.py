@@ -159,9 +159,13 @@ SPOTCHECK = Path("results/paper/spotcheck")
 SPOTCHECK_OUT = "paper/spotcheck"
 
 
-def spotcheck_pretrainings(method: str) -> list[str]:
-    """The spot check's committed pre-training runs of `method` (those with their skills.pt)."""
-    return sorted(p.parent.as_posix() for p in SPOTCHECK.glob(f"{method}/*/*/seed*/skills.pt"))
+PROBES = Path("results/paper/probes")
+
+
+def spotcheck_pretrainings(method: str, root: Path = SPOTCHECK) -> list[str]:
+    """The committed pre-training runs of `method` under a sweep folder (those with their
+    skills.pt); `method="*"` for every method's."""
+    return sorted(p.parent.as_posix() for p in root.glob(f"{method}/*/*/seed*/skills.pt"))
 
 
 def spotcheck_has_evaluations() -> bool:
@@ -174,8 +178,9 @@ def figures(session: nox.Session) -> None:
     """Redraw every figure, the statistics and paper/REPORT.md from the committed results
     (results/mini-legacy: runs of an older code version, see README; `-- --results results/mini`
     for a fresh laptop-scale reproduction's), and the paper-budget spot check's figures from
-    results/paper/spotcheck: each pre-training's figure (Uniform's in paper/spotcheck/uniform),
-    Fig. 5 from SLIDE's last recordings, the target runs' curves against the oracle, and the
+    results/paper/spotcheck: each pre-training's figure (Uniform's in paper/spotcheck/uniform, a
+    probe's of results/paper/probes in paper/spotcheck/<its variant>), how often their skills
+    earned reward side by side, Fig. 5 from SLIDE's last recordings, the target runs' curves against the oracle, and the
     scale=lab choice once every spot-check run is complete."""
     install(session)
     runs = spotcheck_pretrainings("slide")
@@ -186,6 +191,13 @@ def figures(session: nox.Session) -> None:
     uniform = spotcheck_pretrainings("uniform")    # the same figure, to set SLIDE's beside
     if uniform:
         shared_run(session, *FIGURES, "pretraining", *uniform, "--out", f"{SPOTCHECK_OUT}/uniform")
+    probes = spotcheck_pretrainings("*", PROBES)     # each in paper/spotcheck/<its variant>
+    for probe in probes:
+        shared_run(session, *FIGURES, "pretraining", probe, "--out",
+                   f"{SPOTCHECK_OUT}/{Path(probe).parts[-2]}")
+    if runs or uniform:
+        shared_run(session, *FIGURES, "feasibility", *runs, *uniform, *probes, "--out",
+                   SPOTCHECK_OUT)
     if spotcheck_has_evaluations():
         shared_run(session, *FIGURES, "curves", SPOTCHECK.as_posix(), "--out", SPOTCHECK_OUT)
     shared_run(session, *FIGURES, "all", "--results", "results/mini-legacy", "--out", "paper",

@@ -21,7 +21,7 @@ from slidebench.figures import pretraining, spotcheck
 from slidebench.learners.generator import max_entropy
 from slidebench.learners.partition import Partition
 from slidebench.run import run
-from tests.test_pretraining import TINY, drawn
+from tests.test_pretraining import TINY, drawn, tiny_run
 
 
 @pytest.mark.parametrize("family", families())
@@ -61,8 +61,9 @@ def test_slide_pretrains_each_skill_in_its_mode(tmp_path: Path, run_config: Any)
     """Every pre-training episode of skill z runs a task of mode z; the generator is not trained,
     and the pre-training figure shows the modes: one-hot categories, intervals a quarter of the
     range, H(w|z) ln 4 below the uniform's per continuous parameter."""
+    probes = tmp_path / "paper" / "probes"
     cfg = run_config("method=slide", "method.generator=partition", "task=PushEnv-A",
-                     f"run_dir={tmp_path / 'run'}", *TINY)
+                     f"run_dir={probes / 'slide' / 'PushEnv' / 'partition' / 'seed0'}", *TINY)
     seen: list[tuple[int, dict[str, Any]]] = []
 
     class Watch:
@@ -104,3 +105,13 @@ def test_slide_pretrains_each_skill_in_its_mode(tmp_path: Path, run_config: Any)
     assert source.startswith("a fixed mode of W per skill from skills.pt")
     for probs in dists.probs.values():
         np.testing.assert_array_equal(probs.sum(1), 1)
+
+    # REPORT.md: the probe beside the spot check's own SLIDE pre-training, bin by bin
+    folder = tmp_path / "paper" / "spotcheck"
+    tiny_run(run_config, folder / "slide" / "PushEnv" / "default" / "seed0", "slide")
+    text = spotcheck.section(folder, {}, probes=probes)
+    probe_part = text[text.index("### Pre-training probes"):]
+    assert "| SLIDE (ours): learned g | episodes that earned any reward |" in probe_part
+    assert "| SLIDE (ours): a fixed mode of W per skill | mean episode return |" in probe_part
+    assert "its own fixed mode of W (a hard partition)" in probe_part
+    assert "### Pre-training probes" not in spotcheck.section(folder, {})

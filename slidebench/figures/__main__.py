@@ -40,6 +40,9 @@ COMMANDS: dict[str, Command] = {
     "pretraining": Command("slidebench.figures.pretraining", "pretraining RUN_DIR...: what a "
                                                              "SLIDE pre-training run learned "
                                                              "(generator, q, skills)"),
+    "feasibility": Command("slidebench.figures.feasibility", "feasibility RUN_DIR...: how often "
+                                                             "pre-training runs' skills earn "
+                                                             "reward, side by side"),
     "budget": Command("slidebench.figures.budget", "the smallest scale (scale=lab) at which the "
                                                    "paper-budget spot check's orders appeared"),
     "profile": Command("slidebench.figures.profiles", "performance profile and IQM/mean CIs"),

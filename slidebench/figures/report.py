@@ -308,6 +308,9 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--spotcheck", type=Path, default=spotcheck.FOLDER,
                        help="the paper-budget spot check's sweep folder, reported in its own "
                             f"section when it holds runs (default: {spotcheck.FOLDER}/)")
+        p.add_argument("--probes", type=Path, default=spotcheck.PROBES,
+                       help="pre-training probes, reported after the spot check's runs "
+                            f"(default: {spotcheck.PROBES}/)")
         p.add_argument("--superseded", type=Path, default=spotcheck.SUPERSEDED,
                        help="where spot checks of earlier code lie (<folder>/spotcheck*), listed "
                             f"after the current one (default: {spotcheck.SUPERSEDED}/)")
@@ -320,7 +323,7 @@ def main(argv: list[str] | None = None) -> int:
                  spotcheck=spotcheck.section(args.spotcheck, spotcheck.oracle_returns(oracle), [
                      p.relative_to(args.out).as_posix() for ext in ("png", "gif")
                      for p in sorted((args.out / "spotcheck").glob(f"*.{ext}"))],
-                     spotcheck.superseded_folders(args.superseded)))
+                     spotcheck.superseded_folders(args.superseded), args.probes))
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "REPORT.md"
     path.write_text(text)

@@ -18,11 +18,12 @@ import pandas as pd
 import yaml
 
 from slidebench import results
-from slidebench.figures import pretraining, stats
+from slidebench.figures import feasibility, pretraining, stats
 from slidebench.figures.claims import COMPETITIVE_GAP  # claim 2's rule, with one seed
 
 FOLDER = Path("results/paper/spotcheck")
 SUPERSEDED = Path("results/paper-legacy")   # spot checks of earlier code, kept as evidence
+PROBES = Path("results/paper/probes")        # pre-training probes (README, "Probes")
 MULTI_MODE, SINGLE_MODE = "PushEnv-A", "PushEnv-B"
 BASELINES = ("sac", "hrl", "uniform")
 
@@ -176,12 +177,47 @@ def claim_lines(table: pd.DataFrame, oracle: Mapping[str, float]) -> list[str]:
     return out
 
 
+def pretraining_summaries(folder: Path) -> list[tuple[pretraining.PretrainingRun, dict[str, Any]]]:
+    """The pre-training runs of a sweep folder that `pretraining` can read, with its summary."""
+    out = []
+    for path in run_table(folder).query("kind == 'pre-training'")["path"]:
+        try:
+            run = pretraining.read_run(path)
+            out.append((run, pretraining.summary(run, *pretraining.load_generator(run))))
+        except pretraining.NotAPretrainingRun:
+            continue
+    return out
+
+
+def probe_lines(probes: Path, folder: Path) -> list[str]:
+    """Each pre-training probe in `probes` beside the pre-trainings of its family in the spot
+    check `folder`: how often their skills earned reward per bin, over the probe's span, and what
+    the probe learned; [] without a probe."""
+    out: list[str] = []
+    found = pretraining_summaries(probes)
+    references = [run for run, _ in pretraining_summaries(folder)] if found else []
+    for probe, summary in found:
+        peers = [run for run in references if run.family == probe.family]
+        upto = int(probe.metrics["iteration"].max())
+        width = min(feasibility.BIN, upto)          # a probe shorter than a bin: one bin
+        frame = feasibility.trends([*peers, probe], width)
+        out += [f"**Probe `{probe.path.as_posix()}`** ({feasibility.label(probe)}, "
+                f"{upto:,} of {probe.pretrain_iters:,} pre-training iterations) beside the spot "
+                f"check's {probe.family} pre-training over the same iterations "
+                f"(bins of {width:,}):", "",
+                *feasibility.table_lines(frame, probe.family, upto), "",
+                *pretraining_lines(summary, probe.family), ""]
+    return out
+
+
 def section(folder: Path = FOLDER, oracle: Mapping[str, float] | None = None,
-            images: Sequence[str] = (), superseded: Sequence[Path] = ()) -> str:
+            images: Sequence[str] = (), superseded: Sequence[Path] = (),
+            probes: Path | None = None) -> str:
     """The "Paper-budget spot check" section's markdown ('' when neither `folder` nor a
     `superseded` folder holds a run); `images`: its figures, as paths relative to the report.
     Superseded folders hold spot checks made with earlier code: listed with what their
-    pre-trainings learned, never held against the claims."""
+    pre-trainings learned, never held against the claims. `probes`: a folder of pre-training
+    probes, each set beside the spot check's pre-training of its family (`probe_lines`)."""
     current = _runs(folder, oracle or {}, claims=True)
     old = [(f, text) for f in superseded if (text := _runs(f, {}, claims=False))]
     if not current and not old:
@@ -189,6 +225,12 @@ def section(folder: Path = FOLDER, oracle: Mapping[str, float] | None = None,
     out = [current or ("No spot-check run at the current code yet (`python -m slidebench.sweep "
                        f"sweeps/spotcheck.yaml`, results in `{folder.as_posix()}`).")]
     out += [f"![{Path(image).stem}]({image})" for image in images]
+    probed = probe_lines(probes, folder) if probes is not None else []
+    if probed:
+        out += ["", "### Pre-training probes", "",
+                "Pre-trainings that change one thing of SLIDE's to test a hypothesis about what "
+                "its skills learned (README, \"Probes\"); not compared with the paper's claims.",
+                "", *probed]
     for f, text in old:
         out += ["", f"### Superseded: `{f.as_posix()}`", "",
                 "Made with earlier code, whose defects the README's \"Paper-budget spot check\" "
@@ -210,13 +252,8 @@ def _runs(folder: Path, oracle: Mapping[str, float], claims: bool) -> str:
            "core in the complete ones):", "",
            "| " + " | ".join(shown.columns) + " |", "| " + " | ".join("---" for _ in shown.columns) + " |",
            *("| " + " | ".join(r) + " |" for r in rows), ""]
-    for _, row in table[table["kind"] == "pre-training"].iterrows():
-        try:
-            run = pretraining.read_run(row["path"])
-            dists, source = pretraining.load_generator(run)
-        except pretraining.NotAPretrainingRun:
-            continue
-        out += pretraining_lines(pretraining.summary(run, dists, source), row["task"]) + [""]
+    for run, summary in pretraining_summaries(folder):
+        out += pretraining_lines(summary, run.family) + [""]
     if claims:
         out += ["The paper's target-task claims against this one seed:", "",
                 *claim_lines(table, oracle), ""]
