@@ -168,9 +168,10 @@ def spotcheck_pretrainings(method: str, root: Path = SPOTCHECK) -> list[str]:
     return sorted(p.parent.as_posix() for p in root.glob(f"{method}/*/*/seed*/skills.pt"))
 
 
-def spotcheck_has_evaluations() -> bool:
-    """Whether any committed spot-check run has evaluated (a target run: its curves are drawn)."""
-    return any(len(p.read_text().splitlines()) > 1 for p in SPOTCHECK.glob("*/*/*/seed*/eval.csv"))
+def has_evaluations(root: Path = SPOTCHECK) -> bool:
+    """Whether any committed run under a sweep folder has evaluated (a target run: its curves
+    are drawn)."""
+    return any(len(p.read_text().splitlines()) > 1 for p in root.glob("*/*/*/seed*/eval.csv"))
 
 
 @shared_session
@@ -180,7 +181,8 @@ def figures(session: nox.Session) -> None:
     for a fresh laptop-scale reproduction's), and the paper-budget spot check's figures from
     results/paper/spotcheck: each pre-training's figure (Uniform's in paper/spotcheck/uniform, a
     probe's of results/paper/probes in paper/spotcheck/<its variant>), how often their skills
-    earned reward side by side, Fig. 5 from SLIDE's last recordings, the target runs' curves against the oracle, and the
+    earned reward side by side, Fig. 5 from SLIDE's last recordings, the target runs' curves
+    against the oracle (a probe's in paper/spotcheck/probes), and the
     scale=lab choice once every spot-check run is complete."""
     install(session)
     runs = spotcheck_pretrainings("slide")
@@ -198,8 +200,11 @@ def figures(session: nox.Session) -> None:
     if runs or uniform:
         shared_run(session, *FIGURES, "feasibility", *runs, *uniform, *probes, "--out",
                    SPOTCHECK_OUT)
-    if spotcheck_has_evaluations():
+    if has_evaluations():
         shared_run(session, *FIGURES, "curves", SPOTCHECK.as_posix(), "--out", SPOTCHECK_OUT)
+    if has_evaluations(PROBES):          # target runs from a probe's skills
+        shared_run(session, *FIGURES, "curves", PROBES.as_posix(), "--out",
+                   f"{SPOTCHECK_OUT}/probes")
     shared_run(session, *FIGURES, "all", "--results", "results/mini-legacy", "--out", "paper",
                *session.posargs)
 
