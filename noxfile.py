@@ -162,7 +162,7 @@ SPOTCHECK_OUT = "paper/spotcheck"
 PROBES = Path("results/paper/probes")
 
 
-def spotcheck_pretrainings(method: str, root: Path = SPOTCHECK) -> list[str]:
+def pretrainings(method: str, root: Path = SPOTCHECK) -> list[str]:
     """The committed pre-training runs of `method` under a sweep folder (those with their
     skills.pt); `method="*"` for every method's."""
     return sorted(p.parent.as_posix() for p in root.glob(f"{method}/*/*/seed*/skills.pt"))
@@ -185,15 +185,15 @@ def figures(session: nox.Session) -> None:
     against the oracle (a probe's in paper/spotcheck/probes), and the
     scale=lab choice once every spot-check run is complete."""
     install(session)
-    runs = spotcheck_pretrainings("slide")
+    runs = pretrainings("slide")
     if runs:
         shared_run(session, *FIGURES, "pretraining", *runs, "--out", SPOTCHECK_OUT)
         shared_run(session, *FIGURES, "fig5", *runs, "--out", SPOTCHECK_OUT)
         shared_run(session, *FIGURES, "budget", success_codes=[0, 1])
-    uniform = spotcheck_pretrainings("uniform")    # the same figure, to set SLIDE's beside
+    uniform = pretrainings("uniform")    # the same figure, to set SLIDE's beside
     if uniform:
         shared_run(session, *FIGURES, "pretraining", *uniform, "--out", f"{SPOTCHECK_OUT}/uniform")
-    probes = spotcheck_pretrainings("*", PROBES)     # each in paper/spotcheck/<its variant>
+    probes = pretrainings("*", PROBES)     # each in paper/spotcheck/<its variant>
     for probe in probes:
         shared_run(session, *FIGURES, "pretraining", probe, "--out",
                    f"{SPOTCHECK_OUT}/{Path(probe).parts[-2]}")

@@ -8,7 +8,7 @@ tenth of the paper's pre-training) and per run: the share of episodes that earne
 (|return| > `pretraining.REWARDED`), the share whose return is positive, and the mean return.
 Set side by side, SLIDE's learned g, the Uniform baseline's Uniform(W) and the partition probe
 (a fixed mode of W per skill, `method.generator=partition`) say whether the skills stop touching
-the objects because of the generator or whatever the tasks. One panel row per family; writes
+the objects because of the generator or whatever the tasks. One figure per family: writes
 feasibility-<family>.png/.pdf and .json (the numbers drawn) to OUT (default: the current folder).
 """
 
