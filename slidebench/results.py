@@ -53,6 +53,11 @@ NOT_IDENTITY = ("run_dir", "results_dir", "scale", "pretrained", "progress")
 """Config keys that say where a run lives or how it reports, not what it computes (`scale` names
 the profile whose budget the run has: the budget itself is part of the identity)."""
 NOT_IDENTITY_PREFIX = "record"
+INTRODUCED = {"method.partition_bins": 4}
+"""Config keys added after runs in results/ were recorded, each with the value under which the
+code that predates it computes the same thing (`partition_bins` is read only by
+`generator=partition`, which came with it). A run stored without such a key is the same run as
+one planned with that value, so adding a key never orphans the runs already made."""
 
 
 def _flatten(tree: Mapping[str, Any], prefix: str = "") -> Iterator[tuple[str, Any]]:
@@ -75,7 +80,7 @@ def config_differences(path: Path, cfg: Mapping[str, Any]) -> list[str]:
     keys = sorted(k for k in set(stored) | set(planned)
                   if k not in NOT_IDENTITY and not k.startswith(NOT_IDENTITY_PREFIX))
     return [f"{k}: {stored.get(k, '<unset>')!r} on disk, {planned.get(k, '<unset>')!r} now"
-            for k in keys if stored.get(k, "<unset>") != planned.get(k, "<unset>")]
+            for k in keys if stored.get(k, INTRODUCED.get(k, "<unset>")) != planned.get(k, "<unset>")]
 
 
 def conflict_message(path: Path, conflicts: list[str]) -> str:

@@ -8,11 +8,11 @@ from typing import Any
 
 import pandas as pd
 import pytest
+from pretraining_runs import tiny_run
 
 from slidebench.figures import __main__ as cli
 from slidebench.figures import feasibility
 from slidebench.figures.pretraining import PretrainingRun
-from tests.test_pretraining import tiny_run
 
 
 def synthetic(generator: str, returns: list[float]) -> PretrainingRun:

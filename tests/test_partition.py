@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from pretraining_runs import TINY, drawn, tiny_run
 
 from slidebench import loop as loop_module
 from slidebench import methods
@@ -21,7 +22,6 @@ from slidebench.figures import pretraining, spotcheck
 from slidebench.learners.generator import max_entropy
 from slidebench.learners.partition import Partition
 from slidebench.run import run
-from tests.test_pretraining import TINY, drawn, tiny_run
 
 
 @pytest.mark.parametrize("family", families())

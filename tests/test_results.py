@@ -147,3 +147,18 @@ def test_reading_results_loads_neither_mujoco_nor_torch() -> None:
             "print(sorted(m for m in ('mujoco', 'dm_control', 'torch') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", out.stdout
+
+
+@pytest.mark.parametrize("key", sorted(results.INTRODUCED))
+def test_a_run_made_before_a_key_existed_is_the_run_planned_with_its_neutral_value(
+        tmp_path: Path, key: str) -> None:
+    """Adding a config key must not orphan the runs already in results/ (session 15's
+    `method.partition_bins` made the committed pre-trainings unresumable); another value is
+    still another run."""
+    section, name = key.split(".")
+    (tmp_path / "config.yaml").write_text("seed: 0\n" + section + ":\n  other: 1\n")
+    planned = {"seed": 0, section: {"other": 1, name: results.INTRODUCED[key]}}
+    assert results.config_differences(tmp_path, planned) == []
+    changed = {"seed": 0, section: {"other": 1, name: "something else"}}
+    assert results.config_differences(tmp_path, changed) == [
+        f"{key}: '<unset>' on disk, 'something else' now"]
