@@ -18,7 +18,7 @@ import pandas as pd
 import yaml
 
 from slidebench import results
-from slidebench.figures import feasibility, pretraining, stats
+from slidebench.figures import behaviour, feasibility, pretraining, stats
 from slidebench.figures.claims import COMPETITIVE_GAP  # claim 2's rule, with one seed
 
 FOLDER = Path("results/paper/spotcheck")
@@ -177,6 +177,30 @@ def claim_lines(table: pd.DataFrame, oracle: Mapping[str, float]) -> list[str]:
     return out
 
 
+def behaviour_lines(table: pd.DataFrame) -> list[str]:
+    """What the policy of each complete target run does in its last evaluation round, from that
+    round's recording (`behaviour`); [] when no complete run kept one."""
+    rows = []
+    for r in table[(table["kind"] == "target stage") & (table["state"] == "complete")].itertuples():
+        found = behaviour.of_run(r.path)
+        if found is None:
+            continue
+        skills = ("–" if found.skills_used is None
+                  else f"{found.skills_used} ({found.top_skill_share:.0%} on one)")
+        rows.append(f"| {r.method} | {r.task} | {found.iteration:,} | {found.mean_return:.3f} | "
+                    f"{found.moved_share:.0%} | {found.lowest_tip * 100:.1f} cm | "
+                    f"{found.object_height * 100:.1f} cm | {skills} |")
+    if not rows:
+        return []
+    return ["What each complete target run's greedy policy does in its last evaluation round "
+            "(`results/.../recordings/eval-*.mcap`, the round's episodes; an object moved: its centre "
+            f"ended more than {behaviour.MOVED * 1000:.0f} mm from its start; heights are medians "
+            "over the episodes):", "",
+            "| method | task | iteration | mean return | episodes that moved an object | fingertip's "
+            "lowest point | highest object centre | skills pi_h chose |",
+            "| --- | --- | --- | --- | --- | --- | --- | --- |", *rows, ""]
+
+
 def pretraining_summaries(folder: Path) -> list[tuple[pretraining.PretrainingRun, dict[str, Any]]]:
     """The pre-training runs of a sweep folder that `pretraining` can read, with its summary."""
     out = []
@@ -254,6 +278,7 @@ def _runs(folder: Path, oracle: Mapping[str, float], claims: bool) -> str:
            *("| " + " | ".join(r) + " |" for r in rows), ""]
     for run, summary in pretraining_summaries(folder):
         out += pretraining_lines(summary, run.family) + [""]
+    out += behaviour_lines(table)
     if claims:
         out += ["The paper's target-task claims against this one seed:", "",
                 *claim_lines(table, oracle), ""]
