@@ -32,7 +32,11 @@ def test_the_claims_against_one_seed(tmp_path: Path) -> None:
     assert "| slide | PushEnv-A | target stage | complete | 30 | 200 | 2.0 |" in text
     assert "12.0 h of one core" in text
     # final return = mean of the last 3 evaluations: 2/3 of the value given above
-    assert "SLIDE 0.800, sac 0.267, hrl 0.200, uniform 0.600 (oracle 2.00): holds for this seed" in text
+    # ties: within 0.1 x 2.0 = 0.2; SLIDE - uniform = 0.2 is not a tie
+    assert ("SLIDE 0.800, sac 0.267 (SLIDE ahead), hrl 0.200 (SLIDE ahead), uniform 0.600 (SLIDE "
+            "ahead); tied: within 0.1 of the oracle's return 2.00: holds for this seed") in text
+    # the curves rise linearly: every run's best round is its last
+    assert "slide 1.200 at 30, sac 0.400 at 30, hrl 0.300 at 30, uniform 0.900 at 30." in text
     # gaps: B (0.6 - 0.567) / 1 = 0.03 < 0.25 <= A (0.8 - 0.267) / 2 = 0.27
     assert "SLIDE - SAC = 0.03 and 0.27 of the oracle's return (competitive below 0.25): holds" in text
     assert text.count("one seed") >= 2
@@ -42,15 +46,30 @@ def test_a_baseline_ahead_or_a_missing_run_is_said_plainly(tmp_path: Path) -> No
     finals = {("slide", "PushEnv-A"): 0.3, ("sac", "PushEnv-A"): 0.9, ("hrl", "PushEnv-A"): 0.1,
               ("uniform", "PushEnv-A"): 0.2, ("slide", "PushEnv-B"): 0.5}
     text = spotcheck.section(_tree(tmp_path, finals), ORACLE)
-    assert "not for this seed (sac higher)" in text
+    assert "sac 0.600 (SLIDE behind)" in text and "not for this seed (behind sac)" in text
     assert "not run yet (sac on PushEnv-B)" in text
+
+
+def test_a_tie_at_zero_is_not_a_win_and_a_collapsed_peak_shows(tmp_path: Path) -> None:
+    """Every method near 0 must not read as SLIDE holding its claim; a baseline that peaked and
+    collapsed keeps its peak in view."""
+    finals = {(m, "PushEnv-A"): 0.0 for m in ("slide", "hrl", "uniform")}
+    folder = _tree(tmp_path, {**finals, ("sac", "PushEnv-A"): 0.0})
+    evals = folder / "sac" / "PushEnv-A" / "default" / "seed0" / "eval.csv"
+    curve = pd.read_csv(evals)
+    later = curve.assign(iteration=curve["iteration"] + 30)      # rounds at 40-60, after the peak
+    curve.loc[curve["iteration"] == 10, "average_return"] = 1.5
+    pd.concat([curve, later]).to_csv(evals, index=False)
+    text = spotcheck.section(folder, ORACLE)
+    assert "not shown for this seed (tied with sac, hrl, uniform)" in text
+    assert "sac 1.500 at 10" in text
 
 
 def test_unfinished_runs_are_listed_but_not_compared(tmp_path: Path) -> None:
     finals = {(m, "PushEnv-A"): 0.5 for m in ("slide", "sac", "hrl", "uniform")}
     text = spotcheck.section(_tree(tmp_path, finals, state="running"), ORACLE)
     assert "| sac | PushEnv-A | target stage | running | 30 | 200 | 2.0 |" in text
-    assert "SLIDE ≥ the baselines on PushEnv-A: not run yet" in text
+    assert "SLIDE beats the baselines on PushEnv-A: not run yet" in text
 
 
 def test_superseded_spot_checks_are_listed_but_not_held_to_the_claims(tmp_path: Path) -> None:

@@ -19,7 +19,7 @@ import yaml
 
 from slidebench import results
 from slidebench.figures import behaviour, feasibility, pretraining, stats
-from slidebench.figures.claims import COMPETITIVE_GAP  # claim 2's rule, with one seed
+from slidebench.figures.claims import COMPETITIVE_GAP, EQUIVALENCE_MARGIN  # their rules, one seed
 
 FOLDER = Path("results/paper/spotcheck")
 SUPERSEDED = Path("results/paper-legacy")   # spot checks of earlier code, kept as evidence
@@ -142,6 +142,15 @@ def _final(table: pd.DataFrame, method: str, task: str) -> float | None:
     return float(evals["average_return"].tail(stats.LAST_K).mean())
 
 
+def _best(table: pd.DataFrame, method: str, task: str) -> tuple[float, int]:
+    """The best evaluation round of a complete target run: its return and iteration."""
+    row = table[(table["method"] == method) & (table["task"] == task)
+                & (table["kind"] == "target stage") & (table["state"] == "complete")]
+    evals = results.read_eval(row["path"].iloc[0])
+    best = evals.loc[evals["average_return"].idxmax()]
+    return float(best["average_return"]), int(best["iteration"])
+
+
 def claim_lines(table: pd.DataFrame, oracle: Mapping[str, float]) -> list[str]:
     """The paper's target-task claims against the spot check's one seed (or "not run yet")."""
     def final(method: str, task: str) -> float | None:
@@ -154,14 +163,27 @@ def claim_lines(table: pd.DataFrame, oracle: Mapping[str, float]) -> list[str]:
     slide_a = final("slide", MULTI_MODE)
     pairs = [("slide", MULTI_MODE), *((b, MULTI_MODE) for b in BASELINES)]
     if missing(*pairs):
-        out.append(f"- SLIDE ≥ the baselines on {MULTI_MODE}: not run yet ({missing(*pairs)}).")
+        out.append(f"- SLIDE beats the baselines on {MULTI_MODE}: not run yet ({missing(*pairs)}).")
     else:
-        worse = [b for b in BASELINES if (final(b, MULTI_MODE) or 0.0) > (slide_a or 0.0)]
-        values = ", ".join(f"{b} {final(b, MULTI_MODE):.3f}" for b in BASELINES)
-        out.append(f"- SLIDE ≥ the baselines on {MULTI_MODE}: SLIDE {slide_a:.3f}, {values} "
-                   f"(oracle {oracle.get(MULTI_MODE, float('nan')):.2f}): "
-                   + ("holds for this seed" if not worse else f"not for this seed ({', '.join(worse)} "
-                      "higher)") + "; one seed, so a direction, not a test.")
+        tie = EQUIVALENCE_MARGIN * oracle.get(MULTI_MODE, float("nan"))
+        standing = {b: "tied" if abs((slide_a or 0.0) - (final(b, MULTI_MODE) or 0.0)) < tie
+                    else "SLIDE ahead" if (slide_a or 0.0) > (final(b, MULTI_MODE) or 0.0)
+                    else "SLIDE behind" for b in BASELINES}
+        values = ", ".join(f"{b} {final(b, MULTI_MODE):.3f} ({standing[b]})" for b in BASELINES)
+        behind = [b for b in BASELINES if standing[b] == "SLIDE behind"]
+        tied = [b for b in BASELINES if standing[b] == "tied"]
+        verdict = (f"not for this seed (behind {', '.join(behind)})" if behind else
+                   f"not shown for this seed (tied with {', '.join(tied)})" if tied else
+                   "holds for this seed")
+        out.append(f"- SLIDE beats the baselines on {MULTI_MODE}: SLIDE {slide_a:.3f}, {values}; "
+                   f"tied: within {EQUIVALENCE_MARGIN:g} of the oracle's return "
+                   f"{oracle.get(MULTI_MODE, float('nan')):.2f}: {verdict}; one seed, so a "
+                   "direction, not a test.")
+        peaks = ", ".join(f"{m} {v:.3f} at {it:,}" for m, (v, it) in
+                          ((m, _best(table, m, MULTI_MODE)) for m in ("slide", *BASELINES)))
+        out.append(f"- Best evaluation round of each {MULTI_MODE} run (the final return above is "
+                   f"the mean of the last {stats.LAST_K}, as in the figures, and can hide an "
+                   f"earlier peak): {peaks}.")
     sac_pairs = [("slide", MULTI_MODE), ("sac", MULTI_MODE), ("slide", SINGLE_MODE), ("sac", SINGLE_MODE)]
     if missing(*sac_pairs):
         out.append(f"- SAC competitive on the single-mode {SINGLE_MODE}, behind on the multi-mode "
