@@ -77,9 +77,13 @@ def test_each_number_follows_the_episodes(spot: Path) -> None:
         behaviour.summarise([])
 
 
-def test_the_spot_check_section_shows_complete_runs_behaviour(spot: Path) -> None:
+def test_the_spot_check_section_shows_complete_runs_behaviour_and_learners(spot: Path) -> None:
     text = spotcheck.section(spot, {"PushEnv-A": 2.0})
     assert "greedy policy does in its last evaluation round" in text
     rows = {line.split(" | ")[0][2:]: line for line in text.splitlines()
             if line.startswith(("| slide | PushEnv-A | 60 |", "| sac | PushEnv-A | 60 |"))}
     assert rows["sac"].endswith("| – |") and rows["slide"].endswith("on one) |")
+    assert "| critic loss, median bin | peak | last bin | α |" in text
+    learners = {line.split(" | ")[0][2:]: line.split(" | ")[2] for line in text.splitlines()
+                if line.startswith(("| slide | PushEnv-A | skill |", "| sac | PushEnv-A | sac |"))}
+    assert learners == {"slide": "skill", "sac": "sac"}

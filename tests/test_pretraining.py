@@ -184,6 +184,8 @@ def test_a_diverging_critic_shows_in_the_sac_summary() -> None:
     health = pretraining.sac_health(metrics)
     assert health["critic_loss_max"] == pytest.approx(1e9)
     assert 40_000 < health["critic_loss_max_at"] < 60_000
-    assert health["critic_loss_last"] == pytest.approx(0.01)
+    assert health["critic_loss_last"] == health["critic_loss_median"] == pytest.approx(0.01)
     assert health["alpha_min"] < 1e-3 and health["alpha_max"] > 9
     assert pretraining.sac_health(metrics.drop(columns="skill/critic_loss")) == {}
+    flat = metrics.rename(columns=lambda c: c.replace("skill/", "sac/"))   # the SAC baseline's
+    assert pretraining.sac_health(flat, "sac/") == health and pretraining.sac_health(flat) == {}

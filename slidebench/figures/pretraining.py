@@ -90,9 +90,9 @@ class PretrainingRun:
     metrics: pd.DataFrame
 
 
-def read_metrics(path: Path) -> pd.DataFrame:
-    """The pre-training rows of metrics.jsonl. A line that is not JSON is dropped: a live run
-    appends to the file, so its last line may be cut off mid-write."""
+def read_metrics(path: Path, phase: str = "pretrain") -> pd.DataFrame:
+    """The rows of one phase ("pretrain" or "target") of metrics.jsonl. A line that is not JSON
+    is dropped: a live run appends to the file, so its last line may be cut off mid-write."""
     rows = []
     for line in results.read_text(path).splitlines():
         try:
@@ -102,7 +102,7 @@ def read_metrics(path: Path) -> pd.DataFrame:
     frame = pd.DataFrame(rows)
     if frame.empty or "phase" not in frame:
         return pd.DataFrame({"iteration": pd.Series(dtype=float)})
-    frame = frame[frame["phase"] == "pretrain"].reset_index(drop=True)
+    frame = frame[frame["phase"] == phase].reset_index(drop=True)
     frame["rewarded"] = (frame["return"].abs() > REWARDED).astype(float)
     return frame
 
@@ -290,15 +290,17 @@ def first_and_last(values: np.ndarray, fraction: float) -> dict[str, float]:
     return {"first": float(values[:k].mean()), "last": float(values[-k:].mean())}
 
 
-def sac_health(metrics: pd.DataFrame) -> dict[str, float]:
-    """The skills' SAC over the run, on the trends' bins: the range of α and the peak critic
-    loss with where it was (a critic that diverges shows here long before in the returns)."""
+def sac_health(metrics: pd.DataFrame, prefix: str = "skill/") -> dict[str, float]:
+    """A SAC learner over the run (the skills', or with prefix "sac/" the flat baseline's), on
+    the trends' bins: the range of α, the critic loss's median bin, and its peak with where it
+    was (a critic that diverges shows here long before in the returns)."""
     trend = binned(metrics)
-    if "skill/critic_loss" not in trend or trend["skill/critic_loss"].isna().all():
+    if f"{prefix}critic_loss" not in trend or trend[f"{prefix}critic_loss"].isna().all():
         return {}
-    loss, alpha = trend["skill/critic_loss"], trend["skill/alpha"]
+    loss, alpha = trend[f"{prefix}critic_loss"], trend[f"{prefix}alpha"]
     peak = int(loss.idxmax())
     return {"alpha_min": float(alpha.min()), "alpha_max": float(alpha.max()),
+            "critic_loss_median": float(loss.median()),
             "critic_loss_max": float(loss.max()),
             "critic_loss_max_at": float(trend["iteration"].iloc[peak]),
             "critic_loss_last": float(loss.dropna().iloc[-1])}

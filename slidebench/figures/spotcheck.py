@@ -223,6 +223,31 @@ def behaviour_lines(table: pd.DataFrame) -> list[str]:
             "| --- | --- | --- | --- | --- | --- | --- | --- |", *rows, ""]
 
 
+def health_lines(table: pd.DataFrame) -> list[str]:
+    """The SAC learner of each complete target run over its target stage (the skills' for a
+    hierarchy, the flat one for SAC): a critic that diverged explains a curve better than any
+    claim; [] when no complete run logged one."""
+    rows = []
+    for r in table[(table["kind"] == "target stage") & (table["state"] == "complete")].itertuples():
+        path = results.metrics_file(r.path)
+        metrics = pretraining.read_metrics(path, "target") if path is not None else None
+        if metrics is None or metrics.empty:
+            continue
+        learner = "sac/" if "sac/critic_loss" in metrics else "skill/"
+        health = pretraining.sac_health(metrics, learner)
+        if health:
+            rows.append(f"| {r.method} | {r.task} | {learner.rstrip('/')} | "
+                        f"{health['critic_loss_median']:.3g} | {health['critic_loss_max']:.3g} at "
+                        f"{health['critic_loss_max_at']:,.0f} | {health['critic_loss_last']:.3g} | "
+                        f"{health['alpha_min']:.1e} to {health['alpha_max']:.1e} |")
+    if not rows:
+        return []
+    return ["The SAC learner of each complete target run over its target stage (means over bins "
+            "of 1% of the run):", "",
+            "| method | task | learner | critic loss, median bin | peak | last bin | α |",
+            "| --- | --- | --- | --- | --- | --- | --- |", *rows, ""]
+
+
 def pretraining_summaries(folder: Path) -> list[tuple[pretraining.PretrainingRun, dict[str, Any]]]:
     """The pre-training runs of a sweep folder that `pretraining` can read, with its summary."""
     out = []
@@ -300,7 +325,7 @@ def _runs(folder: Path, oracle: Mapping[str, float], claims: bool) -> str:
            *("| " + " | ".join(r) + " |" for r in rows), ""]
     for run, summary in pretraining_summaries(folder):
         out += pretraining_lines(summary, run.family) + [""]
-    out += behaviour_lines(table)
+    out += behaviour_lines(table) + health_lines(table)
     if claims:
         out += ["The paper's target-task claims against this one seed:", "",
                 *claim_lines(table, oracle), ""]
