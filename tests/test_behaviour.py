@@ -87,3 +87,5 @@ def test_the_spot_check_section_shows_complete_runs_behaviour_and_learners(spot:
     learners = {line.split(" | ")[0][2:]: line.split(" | ")[2] for line in text.splitlines()
                 if line.startswith(("| slide | PushEnv-A | skill |", "| sac | PushEnv-A | sac |"))}
     assert learners == {"slide": "skill", "sac": "sac"}
+    assert any(line.startswith("| slide | PushEnv-A | dqn |") and line.endswith("| – |")
+               for line in text.splitlines())

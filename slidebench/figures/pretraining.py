@@ -291,13 +291,17 @@ def first_and_last(values: np.ndarray, fraction: float) -> dict[str, float]:
 
 
 def sac_health(metrics: pd.DataFrame, prefix: str = "skill/") -> dict[str, float]:
-    """A SAC learner over the run (the skills', or with prefix "sac/" the flat baseline's), on
-    the trends' bins: the range of α, the critic loss's median bin, and its peak with where it
-    was (a critic that diverges shows here long before in the returns)."""
+    """A learner over the run (prefix "skill/": the skills' SAC, "sac/": the flat baseline's,
+    "dqn/": pi_h, its TD loss as the critic loss and no α), on the trends' bins: the range of α,
+    the critic loss's median bin, and its peak with where it was (a critic that diverges shows
+    here long before in the returns)."""
     trend = binned(metrics)
+    if prefix == "dqn/" and "dqn/loss" in trend:       # pi_h's TD loss, in the same role
+        trend = trend.rename(columns={"dqn/loss": "dqn/critic_loss"})
     if f"{prefix}critic_loss" not in trend or trend[f"{prefix}critic_loss"].isna().all():
         return {}
-    loss, alpha = trend[f"{prefix}critic_loss"], trend[f"{prefix}alpha"]
+    loss = trend[f"{prefix}critic_loss"]
+    alpha = trend.get(f"{prefix}alpha", pd.Series([float("nan")]))
     peak = int(loss.idxmax())
     return {"alpha_min": float(alpha.min()), "alpha_max": float(alpha.max()),
             "critic_loss_median": float(loss.median()),

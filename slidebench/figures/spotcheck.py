@@ -224,26 +224,30 @@ def behaviour_lines(table: pd.DataFrame) -> list[str]:
 
 
 def health_lines(table: pd.DataFrame) -> list[str]:
-    """The SAC learner of each complete target run over its target stage (the skills' for a
-    hierarchy, the flat one for SAC): a critic that diverged explains a curve better than any
-    claim; [] when no complete run logged one."""
+    """The learners of each complete target run over its target stage (the flat SAC, the
+    skills' SAC, pi_h's DQN): a critic that diverged explains a curve better than any claim; []
+    when no complete run logged one."""
     rows = []
     for r in table[(table["kind"] == "target stage") & (table["state"] == "complete")].itertuples():
         path = results.metrics_file(r.path)
         metrics = pretraining.read_metrics(path, "target") if path is not None else None
         if metrics is None or metrics.empty:
             continue
-        learner = "sac/" if "sac/critic_loss" in metrics else "skill/"
-        health = pretraining.sac_health(metrics, learner)
-        if health:
+        for learner in ("sac/", "skill/", "dqn/"):
+            health = pretraining.sac_health(metrics, learner)
+            if not health:
+                continue
+            alpha = (f"{health['alpha_min']:.1e} to {health['alpha_max']:.1e}"
+                     if learner != "dqn/" else "–")
             rows.append(f"| {r.method} | {r.task} | {learner.rstrip('/')} | "
                         f"{health['critic_loss_median']:.3g} | {health['critic_loss_max']:.3g} at "
                         f"{health['critic_loss_max_at']:,.0f} | {health['critic_loss_last']:.3g} | "
-                        f"{health['alpha_min']:.1e} to {health['alpha_max']:.1e} |")
+                        f"{alpha} |")
     if not rows:
         return []
-    return ["The SAC learner of each complete target run over its target stage (means over bins "
-            "of 1% of the run):", "",
+    return ["The learners of each complete target run over its target stage (means over bins of "
+            "1% of the run; sac: the flat baseline's SAC, skill: the skills' SAC, dqn: pi_h, whose "
+            "TD loss stands in the critic-loss columns):", "",
             "| method | task | learner | critic loss, median bin | peak | last bin | α |",
             "| --- | --- | --- | --- | --- | --- | --- |", *rows, ""]
 
