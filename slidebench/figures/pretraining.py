@@ -290,17 +290,17 @@ def first_and_last(values: np.ndarray, fraction: float) -> dict[str, float]:
     return {"first": float(values[:k].mean()), "last": float(values[-k:].mean())}
 
 
-def sac_health(metrics: pd.DataFrame, prefix: str = "skill/") -> dict[str, float]:
-    """A learner over the run (prefix "skill/": the skills' SAC, "sac/": the flat baseline's,
-    "dqn/": pi_h, its TD loss as the critic loss and no α), on the trends' bins: the range of α,
-    the critic loss's median bin, and its peak with where it was (a critic that diverges shows
-    here long before in the returns)."""
+def sac_health(metrics: pd.DataFrame, prefix: str = "skill/",
+               loss_key: str = "critic_loss") -> dict[str, float]:
+    """A learner over the run (prefix "skill/": the skills' SAC, "sac/": the flat baseline's;
+    "dqn/" with loss_key "loss": pi_h, whose TD loss takes the critic loss's place and which has
+    no α), on the trends' bins: the range of α, the critic loss's median bin, and its peak with
+    where it was (a critic that diverges shows here long before in the returns)."""
     trend = binned(metrics)
-    if prefix == "dqn/" and "dqn/loss" in trend:       # pi_h's TD loss, in the same role
-        trend = trend.rename(columns={"dqn/loss": "dqn/critic_loss"})
-    if f"{prefix}critic_loss" not in trend or trend[f"{prefix}critic_loss"].isna().all():
+    column = f"{prefix}{loss_key}"
+    if column not in trend or trend[column].isna().all():
         return {}
-    loss = trend[f"{prefix}critic_loss"]
+    loss = trend[column]
     alpha = trend.get(f"{prefix}alpha", pd.Series([float("nan")]))
     peak = int(loss.idxmax())
     return {"alpha_min": float(alpha.min()), "alpha_max": float(alpha.max()),

@@ -26,6 +26,9 @@ SUPERSEDED = Path("results/paper-legacy")   # spot checks of earlier code, kept 
 PROBES = Path("results/paper/probes")        # pre-training probes (README, "Probes")
 MULTI_MODE, SINGLE_MODE = "PushEnv-A", "PushEnv-B"
 BASELINES = ("sac", "hrl", "uniform")
+LEARNERS = {"sac/": "critic_loss", "skill/": "critic_loss", "dqn/": "loss"}
+"""A target run's learners by metrics prefix (the flat SAC, the skills' SAC, pi_h's DQN), each
+with its TD-loss metric."""
 
 
 def _last_iteration(path: Path, phase: str) -> int:
@@ -132,21 +135,28 @@ def pretraining_lines(summary: Mapping[str, Any], family: str) -> list[str]:
     return lines
 
 
+def _complete_targets(table: pd.DataFrame) -> pd.DataFrame:
+    """The rows of complete target-stage runs."""
+    return table[(table["kind"] == "target stage") & (table["state"] == "complete")]
+
+
+def _evals(table: pd.DataFrame, method: str, task: str) -> pd.DataFrame | None:
+    """The eval.csv of a complete target run, in iteration order (None when there is none)."""
+    done = _complete_targets(table)
+    row = done[(done["method"] == method) & (done["task"] == task)]
+    return None if row.empty else results.read_eval(row["path"].iloc[0]).sort_values("iteration")
+
+
 def _final(table: pd.DataFrame, method: str, task: str) -> float | None:
     """The final return (mean of the last evaluations, as the figures) of a complete target run."""
-    row = table[(table["method"] == method) & (table["task"] == task)
-                & (table["kind"] == "target stage") & (table["state"] == "complete")]
-    if row.empty:
-        return None
-    evals = results.read_eval(row["path"].iloc[0]).sort_values("iteration")
-    return float(evals["average_return"].tail(stats.LAST_K).mean())
+    evals = _evals(table, method, task)
+    return None if evals is None else float(evals["average_return"].tail(stats.LAST_K).mean())
 
 
 def _best(table: pd.DataFrame, method: str, task: str) -> tuple[float, int]:
     """The best evaluation round of a complete target run: its return and iteration."""
-    row = table[(table["method"] == method) & (table["task"] == task)
-                & (table["kind"] == "target stage") & (table["state"] == "complete")]
-    evals = results.read_eval(row["path"].iloc[0])
+    evals = _evals(table, method, task)
+    assert evals is not None, f"{method} on {task} is not complete"
     best = evals.loc[evals["average_return"].idxmax()]
     return float(best["average_return"]), int(best["iteration"])
 
@@ -203,7 +213,7 @@ def behaviour_lines(table: pd.DataFrame) -> list[str]:
     """What the policy of each complete target run does in its last evaluation round, from that
     round's recording (`behaviour`); [] when no complete run kept one."""
     rows = []
-    for r in table[(table["kind"] == "target stage") & (table["state"] == "complete")].itertuples():
+    for r in _complete_targets(table).itertuples():
         found = behaviour.of_run(r.path)
         if found is None:
             continue
@@ -228,13 +238,13 @@ def health_lines(table: pd.DataFrame) -> list[str]:
     skills' SAC, pi_h's DQN): a critic that diverged explains a curve better than any claim; []
     when no complete run logged one."""
     rows = []
-    for r in table[(table["kind"] == "target stage") & (table["state"] == "complete")].itertuples():
+    for r in _complete_targets(table).itertuples():
         path = results.metrics_file(r.path)
         metrics = pretraining.read_metrics(path, "target") if path is not None else None
         if metrics is None or metrics.empty:
             continue
-        for learner in ("sac/", "skill/", "dqn/"):
-            health = pretraining.sac_health(metrics, learner)
+        for learner, loss in LEARNERS.items():
+            health = pretraining.sac_health(metrics, learner, loss)
             if not health:
                 continue
             alpha = (f"{health['alpha_min']:.1e} to {health['alpha_max']:.1e}"
