@@ -119,3 +119,49 @@ def test_adversarial_actions_penetrate_nothing_deeper_than_5mm(name: str) -> Non
                 ts = env.step(policy(ts))
     assert not watch.crossings, watch.crossings[:5]
     assert watch.deepest <= MAX_PENETRATION, f"deepest contact {watch.deepest * 1e3:.1f} mm"
+
+
+# An object resting on the table that moves farther than this in one control step was thrown: the
+# hand travels at most 0.15 m per step (at most 0.79 m/s), a pushed object slides a few cm beyond
+# it, and a can rolling on its side or an object falling off the edge moves < 0.25 m sideways.
+THROWN = 0.3
+SWEEP_EPISODES = 300
+
+
+def _sweep(env, rng: np.random.Generator) -> np.ndarray:
+    """A stroke low (0-8 cm) and fast through or past a random object, or a random action."""
+    obs = env.task.observation(env.physics)
+    objects = obs["objects"][obs["object_mask"] > 0, :3]
+    tip = obs["gripper"]
+    aim = objects[rng.integers(len(objects)), :2]
+    aim = aim + (aim - tip[:2]) * rng.uniform(0, 2) + rng.normal(0, 0.05, 2)
+    action = env.task.workspace.to_action(np.array([*aim, rng.uniform(0.0, 0.08)]))
+    if rng.random() < 0.3:
+        action = np.clip(rng.normal(0, 1.5, 3), -1, 1)
+    if env.action_spec().shape[0] == 4:
+        action = np.append(action, rng.random())
+    return action
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["PushEnv-A", "TidyEnv-A"])
+def test_fast_low_sweeps_throw_no_object_off_the_table(name: str) -> None:
+    """Session 17: before the round pusher and the hard-plastic base (robot.py), these sweeps
+    threw an object off the table (up to 5 m/s) in about 1 % of PushEnv-A episodes: a box pad's
+    corner catching a rim, or a box friction-locked under the gripper base."""
+    env = slidebench.make_env(name, seed=0)
+    rng = np.random.default_rng(0)
+    thrown = []
+    for episode in range(SWEEP_EPISODES):
+        ts = env.reset()
+        before = env.task.object_positions(env.physics).copy()
+        while not ts.last():
+            ts = env.step(_sweep(env, rng))
+            after = env.task.object_positions(env.physics).copy()
+            resting = ((before[:, 2] > -0.01) & (np.abs(before[:, 0]) < 0.45)
+                       & (np.abs(before[:, 1]) < 0.5) & (ts.observation["object_mask"] > 0))
+            moved = np.linalg.norm(after[:, :2] - before[:, :2], axis=1)
+            thrown += [(episode, k, before[k].round(3).tolist(), after[k].round(3).tolist())
+                       for k in np.flatnonzero(resting & (moved > THROWN))]
+            before = after
+    assert not thrown, f"{len(thrown)} objects thrown, e.g. (episode, slot, from, to) {thrown[:3]}"

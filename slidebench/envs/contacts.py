@@ -31,7 +31,7 @@ from slidebench.envs import objects as objs
 
 # Our choice (see the module docstring): the friction rows' time constant of every object pair.
 FRICTION_SOLREF = (0.05, 1.0)
-# Our choice for PushEnv, whose fingers are welded closed and only push: its fingertip pairs'
+# Our choice for PushEnv, whose hand only pushes (robot.py's pusher): its fingertip pairs'
 # friction rows at 30 ms (the normal rows stay near-hard). With the impedance-controlled hand
 # (robot.py; measured over 40 oracle episodes per target, per 5 ms step): at 10 ms a PushEnv-A box
 # was flicked off at 1.52 m/s, at 30 ms no object exceeds 0.70 m/s on any PushEnv target or the

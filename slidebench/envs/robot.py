@@ -88,6 +88,21 @@ FINGER_GAP_CLOSED = 0.002               # half-gap between the fingers when clos
 # TidyEnv target and the family, oracle returns unchanged.
 FINGER_ARMATURE = 0.5
 FINGER_DAMPING = 10.0
+PAD_FRICTION = 1.5                      # rubber finger pads: TidyEnv's grasps hold by friction
+# PushEnv's welded fingers are one pusher: a vertical capsule about as wide as the closed pads,
+# reaching as low as they did. Our choice (session 17): with the closed pads' box, a fast low sweep
+# (tests/test_contacts.py) caught an object's rim or edge on a pad's corner, where the contact
+# normal flips between the top and the side as the pad moves on, and objects were thrown off at up
+# to 5 m/s (0.9 % of adversarial episodes; 19 times in SAC's 800k PushEnv-A transitions). A round
+# pusher's contact normal turns smoothly, so nothing stores depth to release.
+PUSHER_RADIUS = FINGER_HALF[0] + 0.001
+# Our choice (session 17): the parts that only push (PushEnv's pusher and both families' gripper
+# base) at the friction of hard plastic. With rubber (1.5) and the base at MuJoCo's default 1.0 a
+# box tilted into the corner between the pusher and the base's underside stayed wedged there:
+# with mu1 x mu2 >= 1 friction locks a body in a right-angled corner, its contacts held 11 mm of
+# depth at 5 kN and threw it at 5 m/s when the hand moved on. MuJoCo mixes a pair's frictions by
+# taking the larger, so every object keeps its own (0.5 .. 0.9) against these parts.
+HARD_FRICTION = 0.5
 TIP_BELOW_HAND = 2 * GRIPPER_BASE_HALF[2] + 2 * FINGER_HALF[2]
 
 
@@ -98,7 +113,8 @@ def _quat(rpy: tuple[float, float, float]) -> np.ndarray:
 
 
 class Sawyer(composer.Entity):
-    """7-DoF Sawyer with a parallel gripper; `actuated_fingers=False` welds the fingers closed."""
+    """7-DoF Sawyer with a parallel gripper; `actuated_fingers=False` puts one pusher where the
+    closed fingers would be (PushEnv: "the fingers are fixed")."""
 
     def _build(self, actuated_fingers: bool = True, name: str = "sawyer") -> None:
         self._mjcf_root = mjcf.RootElement(model=name)
@@ -157,30 +173,30 @@ class Sawyer(composer.Entity):
         hand = self._hand
         hand.add("geom", name="gripper_base", type="box", size=GRIPPER_BASE_HALF,
                  pos=(0, 0, GRIPPER_BASE_HALF[2]), mass=GRIPPER_BASE_MASS, contype=1, conaffinity=1,
-                 solref=objs.CONTACT_SOLREF, solimp=objs.CONTACT_SOLIMP, rgba=(0.15, 0.15, 0.15, 1))
+                 friction=(HARD_FRICTION, 0.005, 0.0001), solref=objs.CONTACT_SOLREF,
+                 solimp=objs.CONTACT_SOLIMP, rgba=(0.15, 0.15, 0.15, 1))
         finger_z = 2 * GRIPPER_BASE_HALF[2] + FINGER_HALF[2]
-        # Welded fingers fill the closed gap: each pad reaches the centre plane, its outer face
-        # where an actuated finger's is. Through a 4 mm slot between welded pads a box's vertical
-        # edge wedged in and was carried up and dropped (issue 14: a PushEnv-family oracle box
-        # lifted 10 cm, falling at 1.39 m/s); both pads are the hand's own bodies, so they never collide.
-        pad = FINGER_HALF if actuated_fingers else (
-            FINGER_HALF[0], FINGER_HALF[1] + FINGER_GAP_CLOSED / 2, FINGER_HALF[2])
-        gap = FINGER_GAP_CLOSED if actuated_fingers else 0.0
         self._fingers = []
         self._finger_geoms = []
-        for side, sign in (("left", 1.0), ("right", -1.0)):
-            y = sign * (gap + pad[1])
+        if not actuated_fingers:
+            pusher = hand.add("body", name="pusher", pos=(0, 0, finger_z), gravcomp=1)
+            self._finger_geoms.append(pusher.add(
+                "geom", name="pusher", type="capsule",
+                size=(PUSHER_RADIUS, FINGER_HALF[2] - PUSHER_RADIUS), mass=2 * PAD_MASS,
+                contype=1, conaffinity=1, friction=(HARD_FRICTION, 0.01, 0.001), condim=4,
+                solref=objs.CONTACT_SOLREF, solimp=objs.CONTACT_SOLIMP, rgba=(0.3, 0.3, 0.3, 1)))
+        for side, sign in (("left", 1.0), ("right", -1.0)) if actuated_fingers else ():
+            y = sign * (FINGER_GAP_CLOSED + FINGER_HALF[1])
             finger = hand.add("body", name=f"{side}_finger", pos=(0, y, finger_z), gravcomp=1)
-            if actuated_fingers:
-                self._fingers.append(finger.add(
-                    "joint", name=f"{side}_finger_slide", type="slide", axis=(0, sign, 0),
-                    range=(0.0, FINGER_TRAVEL), damping=FINGER_DAMPING, armature=FINGER_ARMATURE,
-                    # A stiff, hard limit: a finger caught on a rack must not be pulled out of
-                    # its travel by the hand's controller.
-                    solreflimit=objs.CONTACT_SOLREF, solimplimit=(0.99, 0.999, 0.001)))
+            self._fingers.append(finger.add(
+                "joint", name=f"{side}_finger_slide", type="slide", axis=(0, sign, 0),
+                range=(0.0, FINGER_TRAVEL), damping=FINGER_DAMPING, armature=FINGER_ARMATURE,
+                # A stiff, hard limit: a finger caught on a rack must not be pulled out of
+                # its travel by the hand's controller.
+                solreflimit=objs.CONTACT_SOLREF, solimplimit=(0.99, 0.999, 0.001)))
             self._finger_geoms.append(finger.add(
-                "geom", name=f"{side}_finger_pad", type="box", size=pad, mass=PAD_MASS,
-                contype=1, conaffinity=1, friction=(1.5, 0.01, 0.001), condim=4,
+                "geom", name=f"{side}_finger_pad", type="box", size=FINGER_HALF, mass=PAD_MASS,
+                contype=1, conaffinity=1, friction=(PAD_FRICTION, 0.01, 0.001), condim=4,
                 solref=objs.CONTACT_SOLREF, solimp=objs.CONTACT_SOLIMP, rgba=(0.3, 0.3, 0.3, 1)))
         self._tip_site = hand.add("site", name="tip", pos=(0, 0, TIP_BELOW_HAND), size=(0.005,),
                                   rgba=(1, 1, 0, 0.5), group=4)
