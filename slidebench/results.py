@@ -26,6 +26,8 @@ from typing import Any
 import pandas as pd
 import yaml
 
+from slidebench.envs.version import env_fingerprint
+
 LOCK_NAME = ".lock"
 
 
@@ -49,7 +51,7 @@ RESULT_COLUMNS = (*RUN_KEYS, *EVAL_COLUMNS, "status")
 RUN_COLUMNS = (*RUN_KEYS, "status", "evaluations", "last_iteration", "final_return", "error", "path")
 
 
-NOT_IDENTITY = ("run_dir", "results_dir", "scale", "pretrained", "progress")
+NOT_IDENTITY = ("run_dir", "results_dir", "scale", "pretrained", "progress", "resume_across_env")
 """Config keys that say where a run lives or how it reports, not what it computes (`scale` names
 the profile whose budget the run has: the budget itself is part of the identity)."""
 NOT_IDENTITY_PREFIX = "record"
@@ -89,6 +91,24 @@ def conflict_message(path: Path, conflicts: list[str]) -> str:
     more = f" (and {len(conflicts) - 3} more)" if len(conflicts) > 3 else ""
     return (f"{path} holds a run made with a different config: {'; '.join(conflicts[:3])}{more}. "
             "Delete that directory to redo it, or")
+
+
+def env_differs(path: Path) -> str | None:
+    """Why this checkout must not resume the partial run in `path`: its status.json names the env
+    code it last ran under (`env`, see envs.version) and that is not this checkout's, so its
+    checkpoint's replay and networks come from other physics. None when they agree, when the run
+    is complete or not started, or when its status predates the record (session 17)."""
+    if is_complete(path) or not (path / "checkpoint.pt").is_file():
+        return None
+    info = status_info(path)
+    stored, current = info.get("env"), env_fingerprint()
+    if stored is None or stored == current:
+        return None
+    return (f"{path} holds a partial run made under other env code (env fingerprint {stored} in "
+            f"its status.json, {current} in this checkout; its code: {info.get('code')}): resuming "
+            "it would continue one run on two physics. Delete that directory to redo it, check out "
+            "the code it was made with, or set resume_across_env=true (true | false) to resume it "
+            "anyway")
 
 
 def is_complete(path: Path, needs_skills: bool = False) -> bool:

@@ -10,6 +10,8 @@ The run directory holds everything the run wrote and nothing is written outside 
   recordings/     MCAP trajectories: evaluation rounds and pre-training samples (slidebench/record)
   status.json     written last: {"state": "complete", "code": <git commit>, "code_history":
                   [every commit that worked on the run, when resumed under newer code],
+                  "env": <envs.version.env_fingerprint(): a partial run is resumed only under
+                  the same env code unless resume_across_env=true>,
                   "compile_fallbacks": [learner functions that ran eagerly: compiling failed], ...}
 A complete run is not repeated; a partial one resumes from its checkpoint. Either only under the
 config it was made with: another config for the same run directory is an error naming the keys.
@@ -48,6 +50,7 @@ from slidebench.core import EnvInfo, Phase
 from slidebench.envs.registry import family_of
 from slidebench.envs.spec import env_names, targets
 from slidebench.envs.tabletop import EPISODE_STEPS
+from slidebench.envs.version import env_fingerprint
 from slidebench.learners.flat import compile_fallbacks
 from slidebench.loop import Budget, Loop, LoopLogger
 from slidebench.methods.protocol import Method
@@ -74,6 +77,7 @@ class RunConfig:
     results_dir: str
     pretrained: str | None
     pretrain_only: bool
+    resume_across_env: bool
     progress: bool
     record: bool
     record_pretrain_every: int
@@ -355,6 +359,9 @@ def run(cfg: Mapping[str, Any]) -> Path:
     if conflicts:
         raise ValueError(f"run_dir: {results.conflict_message(path, conflicts)} use another "
                          "run_dir=PATH")
+    changed = None if cfg.get("resume_across_env") else results.env_differs(path)
+    if changed:
+        raise ValueError(f"resume_across_env: {changed}")
     created = not path.exists()
     try:
         recorder = recorder_from_config(path, cfg, family_of(cfg["task"]), budget.pretrain_iters)
@@ -401,7 +408,7 @@ def _run(cfg: Mapping[str, Any], budget: Budget, rundir: RunDir, recorder: Recor
             loop.state.phase = "target"
             bar.update(pretrain_steps)
     rundir.write_status("running", family=family_of(cfg["task"]), code=code,
-                        code_history=logger.code)
+                        code_history=logger.code, env=env_fingerprint())
     loop.run(progress=lambda steps, _m: bar.update(steps))
     bar.close()
     if recorder is not None:
@@ -409,7 +416,7 @@ def _run(cfg: Mapping[str, Any], budget: Budget, rundir: RunDir, recorder: Recor
     logger.checkpoint(loop)
     rundir.write_status("complete", seconds=round(logger.seconds(), 1),
                         final_return=logger.last_eval, code=code, code_history=logger.code,
-                        compile_fallbacks=compile_fallbacks()[fallbacks_before:])
+                        env=env_fingerprint(), compile_fallbacks=compile_fallbacks()[fallbacks_before:])
     return rundir.path
 
 

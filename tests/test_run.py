@@ -16,6 +16,7 @@ from example_method import ExampleRandom
 from hydra.errors import ConfigCompositionException
 
 from slidebench import methods
+from slidebench.envs.version import env_fingerprint
 from slidebench.loop import Budget, Loop, LoopLogger
 from slidebench.methods.schema import config_of, configure
 from slidebench.record import read_episodes
@@ -98,6 +99,23 @@ def test_a_run_directory_holds_one_config(tmp_path: Path, run_config) -> None:
     with pytest.raises(ValueError, match="pretrain_only: True on disk, False now"):
         run(run_config(f"run_dir={only}", *TINY))
     assert run(run_config(f"run_dir={path}", "progress=true", *TINY)) == path   # not identity
+
+
+def test_a_partial_run_resumes_only_under_its_env_code(tmp_path: Path, run_config) -> None:
+    """A checkpoint's replay and networks come from the physics it ran on: resuming it under other
+    env code would continue one run on two physics, unless a person says so."""
+    path = run(run_config(f"run_dir={tmp_path / 'a'}", *TINY))
+    status = json.loads((path / "status.json").read_text())
+    assert status["env"] == env_fingerprint()
+    (path / "status.json").write_text(json.dumps({**status, "state": "running", "env": "0" * 12}))
+    with pytest.raises(ValueError, match=r"resume_across_env: .* other env code \(env fingerprint "
+                                         r"000000000000 .*resume_across_env=true \(true \| false\)"):
+        run(run_config(f"run_dir={path}", *TINY))
+    assert run(run_config(f"run_dir={path}", "resume_across_env=true", *TINY)) == path
+    status = json.loads((path / "status.json").read_text())
+    assert status["state"] == "complete" and status["env"] == env_fingerprint()
+    (path / "status.json").write_text(json.dumps({**status, "env": "0" * 12}))
+    assert run(run_config(f"run_dir={path}", *TINY)) == path     # complete: nothing to resume
 
 
 def test_evaluation_leaves_training_alone(tmp_path: Path, run_config) -> None:

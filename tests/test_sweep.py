@@ -389,6 +389,21 @@ def test_changed_config_is_refused_not_mixed(tmp_path: Path, capsys: pytest.Capt
     assert "different config: budget.eval_episodes: 1 on disk, 2 now" in text
 
 
+def test_a_partial_run_under_other_env_code_is_refused(tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture) -> None:
+    path = write_sweep(tmp_path, methods=["example-flat"], tasks=["PushEnv-A"])
+    out = tmp_path / "out"
+    assert main([str(path), f"results_dir={out}"]) == 0
+    (run_dir,) = [p for _, p in results.run_dirs(out / "smoke")]
+    status = json.loads((run_dir / "status.json").read_text())
+    (run_dir / "status.json").write_text(json.dumps({**status, "state": "running", "env": "0" * 12}))
+    capsys.readouterr()
+    assert main([str(path), f"results_dir={out}"]) == 2
+    assert "other env code (env fingerprint 000000000000" in capsys.readouterr().err
+    assert main([str(path), f"results_dir={out}", "resume_across_env=true"]) == 0
+    assert results.is_complete(run_dir)
+
+
 def _sweep_process(path: Path, out: Path, launcher: str, log: Path,
                    ignore_sigint: bool = False) -> subprocess.Popen:
     """The sweep CLI in a process of its own, with the example methods registered; with

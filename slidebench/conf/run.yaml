@@ -15,6 +15,7 @@ run_dir: null            # default: ${results_dir}/<scale>/runs/<method>/<task>/
 results_dir: results
 pretrained: null         # path to a skills.pt from an earlier run: skip pre-training
 pretrain_only: false     # stop after pre-training (writes skills.pt): a sweep's shared pre-training job
+resume_across_env: false # resume a partial run whose status.json names other env code (results.env_differs)
 progress: true
 record: true                 # MCAP trajectories in <run_dir>/recordings (slidebench/record); false: off
 record_pretrain_every: 50000 # iterations between pre-training sample windows (the last ends with pre-training; 0: none)

@@ -21,7 +21,6 @@ figure mark them as missing. Results holding no run of a figure's sweeps at all 
 
 from __future__ import annotations
 
-import hashlib
 import json
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
@@ -33,6 +32,7 @@ import pandas as pd
 import yaml
 
 from slidebench import results
+from slidebench.envs.version import env_fingerprint
 from slidebench.sweep import spec
 
 RUN_KEYS = results.RUN_KEYS
@@ -288,17 +288,6 @@ def missing_summary(missing: Iterable[MissingRun]) -> dict[tuple[str, str, str],
 
 # ---------------------------------------------------------------------------------------------
 # Oracle table and compute
-
-
-def env_fingerprint() -> str:
-    """A short hash of what the oracle's return depends on: the task families' code
-    (slidebench/envs/*.py) and their specs (tasks/*.yaml). Read as bytes, nothing imported."""
-    package = Path(__file__).resolve().parents[1]
-    files = sorted((package / "envs").glob("*.py")) + sorted((package.parent / "tasks").glob("*.yaml"))
-    digest = hashlib.sha256()
-    for path in files:
-        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
-    return digest.hexdigest()[:12]
 
 
 def oracle_is_stale(table: pd.DataFrame) -> bool:

@@ -5,7 +5,7 @@
 training) and, for scale, a uniform-random policy, on `slidebench.make_env(target, seed=...)`,
 then writes one row per target. Every figure reads that file thereafter, so figures read
 results/ only. 50 episodes is the paper's evaluation size. Each row carries a fingerprint of the
-env code and task specs it came from (data.env_fingerprint); a figure warns when it no longer
+env code and task specs it came from (envs.version.env_fingerprint); a figure warns when it no longer
 matches, and `--if-stale` recomputes only then.
 """
 
@@ -18,13 +18,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from slidebench.envs.version import env_fingerprint
 from slidebench.figures import PROG
-from slidebench.figures.data import (
-    ORACLE_FILE,
-    TARGETS,
-    env_fingerprint,
-    oracle_is_stale,
-)
+from slidebench.figures.data import ORACLE_FILE, TARGETS, oracle_is_stale
 
 EPISODES = 50
 ORACLE_COLUMNS = ("task", "episodes", "seed", "oracle_return", "oracle_std", "random_return", "random_std",

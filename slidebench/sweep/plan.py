@@ -198,7 +198,8 @@ def build_plan(sweep: Sweep) -> list[PlannedRun]:
 def disk_state(run: PlannedRun) -> str:
     """complete | running (another process holds it) | failed | partial | pending | conflict
     (`plan_states` adds "not needed" for pre-training)."""
-    if results.config_differences(run.path, run.cfg):
+    if results.config_differences(run.path, run.cfg) or (
+            not run.cfg.get("resume_across_env") and results.env_differs(run.path)):
         return "conflict"
     if results.is_complete(run.path, needs_skills=run.kind == "pretrain"):
         return "complete"
@@ -226,12 +227,16 @@ def plan_states(plan: list[PlannedRun]) -> dict[int, str]:
 
 
 def check_conflicts(plan: list[PlannedRun]) -> None:
-    """Refuse to mix configs in one run directory (e.g. a smoke sweep's results under a paper one)."""
+    """Refuse to mix configs in one run directory (e.g. a smoke sweep's results under a paper one),
+    or to resume a partial run under other env code than it was made with."""
     for run in plan:
         diff = results.config_differences(run.path, run.cfg)
         if diff:
             raise SweepError(f"{results.conflict_message(run.path, diff)} use another "
                              "results_dir=PATH")
+        changed = None if run.cfg.get("resume_across_env") else results.env_differs(run.path)
+        if changed:
+            raise SweepError(f"resume_across_env: {changed}")
 
 
 def plan_table(plan: list[PlannedRun]) -> pd.DataFrame:
