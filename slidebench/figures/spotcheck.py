@@ -347,7 +347,7 @@ def _runs(folder: Path, oracle: Mapping[str, float], claims: bool) -> str:
 
 
 def superseded_folders(root: Path = SUPERSEDED) -> list[Path]:
-    """The spot checks made with earlier code (`<root>/spotcheck*`), oldest name first."""
+    """The spot checks made with earlier code (`<root>/spotcheck*`), in name order."""
     return sorted(p for p in root.glob("spotcheck*") if p.is_dir()) if root.is_dir() else []
 
 
