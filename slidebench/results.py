@@ -93,12 +93,13 @@ def conflict_message(path: Path, conflicts: list[str]) -> str:
             "Delete that directory to redo it, or")
 
 
-def env_differs(path: Path) -> str | None:
-    """Why this checkout must not resume the partial run in `path`: its status.json names the env
-    code it last ran under (`env`, see envs.version) and that is not this checkout's, so its
-    checkpoint's replay and networks come from other physics. None when they agree, when the run
-    is complete or not started, or when its status predates the record (session 17)."""
-    if is_complete(path) or not (path / "checkpoint.pt").is_file():
+def env_differs(path: Path, cfg: Mapping[str, Any]) -> str | None:
+    """Why this checkout must not resume the partial run in `path` under `cfg`: its status.json
+    names the env code it last ran under (`env`, see envs.version) and that is not this
+    checkout's, so its checkpoint's replay and networks come from other physics. None when they
+    agree, when `cfg` says `resume_across_env`, when the run is complete or not started, or when
+    its status predates the record (session 17)."""
+    if cfg.get("resume_across_env") or is_complete(path) or not (path / "checkpoint.pt").is_file():
         return None
     info = status_info(path)
     stored, current = info.get("env"), env_fingerprint()

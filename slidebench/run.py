@@ -359,7 +359,7 @@ def run(cfg: Mapping[str, Any]) -> Path:
     if conflicts:
         raise ValueError(f"run_dir: {results.conflict_message(path, conflicts)} use another "
                          "run_dir=PATH")
-    changed = None if cfg.get("resume_across_env") else results.env_differs(path)
+    changed = results.env_differs(path, cfg)
     if changed:
         raise ValueError(f"resume_across_env: {changed}")
     created = not path.exists()

@@ -198,8 +198,7 @@ def build_plan(sweep: Sweep) -> list[PlannedRun]:
 def disk_state(run: PlannedRun) -> str:
     """complete | running (another process holds it) | failed | partial | pending | conflict
     (`plan_states` adds "not needed" for pre-training)."""
-    if results.config_differences(run.path, run.cfg) or (
-            not run.cfg.get("resume_across_env") and results.env_differs(run.path)):
+    if results.config_differences(run.path, run.cfg) or results.env_differs(run.path, run.cfg):
         return "conflict"
     if results.is_complete(run.path, needs_skills=run.kind == "pretrain"):
         return "complete"
@@ -234,7 +233,7 @@ def check_conflicts(plan: list[PlannedRun]) -> None:
         if diff:
             raise SweepError(f"{results.conflict_message(run.path, diff)} use another "
                              "results_dir=PATH")
-        changed = None if run.cfg.get("resume_across_env") else results.env_differs(run.path)
+        changed = results.env_differs(run.path, run.cfg)
         if changed:
             raise SweepError(f"resume_across_env: {changed}")
 
