@@ -10,10 +10,13 @@ solver meets the rest of that demand by inflating the normal force: a settled bo
 the same with elliptic or pyramidal cones, any impratio, condim 3 or 6 and noslip. The same
 happens between a finger pad and the object it pushes, which is how pushed objects outran the
 fingertip. MuJoCo gives the frictional rows their own solref only on explicit `<pair>`s
-(`solreffriction`), so every pair an object can touch is listed here with a 50 ms friction time
-constant (our choice: the largest that leaves a 1 m/s slide within 1% of the Coulomb distance
-v^2 / (2 mu g); at 100 ms the slide ran 28% long), while the normal rows keep the near-hard
-contacts that bound penetration (tests/test_contacts.py). With it the same slide lifts < 1 mm.
+(`solreffriction`), so every pair an object can touch is listed here with a 30 ms friction time
+constant, while the normal rows keep the near-hard contacts that bound penetration
+(tests/test_contacts.py). Our choice: at the 2.5 ms physics step (tabletop.Motion) it leaves
+slides of every category at 0.5 and 1 m/s within 3% of the Coulomb distance v^2 / (2 mu g) and
+lifts a 1 m/s slide at most 0.53 mm; 50 ms (chosen at the 5 ms step, where a 1 m/s slide stayed
+within 1%) let a box's 0.5 m/s slide run 16% long at 2.5 ms, as friction turns viscous below
+mu g / b; 20 ms lifts 1 mm (at 10 ms friction rows, a 1 m/s slide jumped 12.6 mm).
 
 An explicit pair replaces the dynamic one of the same two geoms, and MuJoCo does not fill a pair's
 parameters from its geoms, so they are mixed here by MuJoCo's own rule (the higher `priority`
@@ -30,7 +33,7 @@ from dm_control import mjcf
 from slidebench.envs import objects as objs
 
 # Our choice (see the module docstring): the friction rows' time constant of every object pair.
-FRICTION_SOLREF = (0.05, 1.0)
+FRICTION_SOLREF = (0.03, 1.0)
 # Our choice for PushEnv, whose hand only pushes (robot.py's pusher): its fingertip pairs'
 # friction rows at 30 ms (the normal rows stay near-hard). With the impedance-controlled hand
 # (robot.py; measured over 40 oracle episodes per target, per 5 ms step): at 10 ms a PushEnv-A box

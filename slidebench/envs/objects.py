@@ -59,8 +59,9 @@ CATEGORY_SPECS = {
     "box": Category("box", mujoco.mjtGeom.mjGEOM_BOX, 1.0, 1.0, 400.0, 0.9),
     "dish": Category("dish", mujoco.mjtGeom.mjGEOM_CYLINDER, 1.3, 0.5, 900.0, 0.5),
 }
-# Our choice: the stiffest contact time constant MuJoCo honours at the 5 ms physics step (it
-# silently raises any time constant below 2 x timestep). Every colliding geom of the scene
+# Our choice: near-hard 10 ms contacts (chosen as the stiffest MuJoCo honoured at the 5 ms step
+# of issue 14: it silently raises any time constant below 2 x timestep; kept at the 2.5 ms step,
+# where strikes converge to the 1 ms physics, tabletop.Motion). Every colliding geom of the scene
 # (objects, gripper, table, racks) uses these, so each pair's mix is the same.
 CONTACT_SOLREF = (0.01, 1.0)
 # Our choice: near-hard contacts. MuJoCo's contact softness R = (1 - d) / d x (the pair's inverse

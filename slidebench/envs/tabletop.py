@@ -61,7 +61,7 @@ ParamsSource = Mapping[str, Any] | Callable[[np.random.Generator], Mapping[str, 
 class Motion:
     """Physics timing of one control step, the end-effector speed limit and the set point's lead.
 
-    Our choices. 5 ms steps with the implicit-fast integrator, 60 substeps = 0.3 s per control
+    Our choices. 2.5 ms steps with the implicit-fast integrator, 120 substeps = 0.3 s per control
     step, at most 0.15 m of end-effector travel per step on a cosine velocity profile (peak
     0.79 m/s) so that a pushed object stops within a few cm. Each step's path starts where the
     last one ended (inside the workspace, wherever a contact holds the fingertip). The hand's
@@ -69,10 +69,15 @@ class Motion:
     integrator, robot.py) moves linearly within a chunk to where the chunk's end needs it, so the
     force on the hand has no steps.
 
-    Why 5 ms (10 ms before issue 14): at 0.6-0.8 m/s the gripper moves 6-8 mm per 10 ms step, so
-    a contact with a shelf or an object squeezed against the table is first seen that deep, and
-    MuJoCo's contact time constant cannot go below 2 steps (20 ms). It doubles the physics per
-    control step.
+    Why 2.5 ms (10 ms before issue 14, 5 ms until session 18): a full-speed stroke meets an object
+    up to 4 mm deep within one 5 ms step, the object goes from rest to the pusher's speed in that
+    one step, and MuJoCo's convex contact model then lifts it off the table at about mu x its new
+    sliding speed: struck cans, boxes and dishes hopped 7-13 mm and flew without friction. Over a
+    grid of 72 strikes (tests/test_contacts.py's strike; heights, offsets, yaws, stroke phases) the
+    objects came to rest a median 2.4 cm (at most 8.0 cm) from where they do at 1 ms steps; at
+    2.5 ms a median 0.3 cm (at most 1.5 cm), hops at most 3.6 mm (with the friction rows' 30 ms,
+    contacts.py); at 3.3 ms cans still slid 0.7 cm long. The normal rows' 10 ms time constant
+    (objects.py) stays. It doubles the physics per control step.
 
     The set point leads the path by what free motion needs (the damping's and the mass's share of
     the force: `robot.HAND_DAMPING / k` x the path's velocity plus `HAND_MASS / k` x its
@@ -83,9 +88,9 @@ class Motion:
     k / d x `lead_margin` (0.14 m/s), instead of surging.
     """
 
-    timestep: float = 0.005
-    substeps: int = 60
-    chunk: int = 6
+    timestep: float = 0.0025
+    substeps: int = 120
+    chunk: int = 12
     max_travel: float = 0.15
     lead_margin: float = 0.005
 
