@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -132,4 +133,15 @@ def test_unfinished_runs_stop_the_choice(tmp_path: Path) -> None:
     status = folder / "sac" / "PushEnv-A" / "default" / "seed0" / "status.json"
     status.write_text(json.dumps({"state": "running"}))
     assert figures_main(["budget", "--spotcheck", str(folder), "--out", str(tmp_path / "o")]) == 1
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_spot_check_without_target_runs_is_refused_in_one_line(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    folder = write_spotcheck(tmp_path / "paper")
+    for method in ("slide", "sac", "hrl"):       # only the pre-training is left
+        shutil.rmtree(folder / method / "PushEnv-A")
+    assert figures_main(["budget", "--spotcheck", str(folder), "--out", str(tmp_path / "o")]) == 1
+    err = capsys.readouterr().err
+    assert "no pair of methods differs" in err and "Traceback" not in err
     assert not (tmp_path / "o").exists()

@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -291,7 +292,11 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     curves, metrics, paper = read_spotcheck(args.spotcheck)
     oracle = spotcheck.oracle_returns(data.require_oracle(args.spotcheck))
-    choice = choose(curves, oracle, metrics, paper, args.gap)
+    try:
+        choice = choose(curves, oracle, metrics, paper, args.gap)
+    except NoOrderingError as err:
+        print(f"{PROG} {NAME}: {err}", file=sys.stderr)
+        return 1
     args.out.mkdir(parents=True, exist_ok=True)
     summary = describe(choice, oracle)
     report = {"choice": choice.profile(), "paper": choice.paper,
