@@ -24,7 +24,7 @@ from slidebench.envs.objects import CATEGORY_SPECS
 from slidebench.envs.registry import TASKS
 from slidebench.envs.robot import PUSHER_RADIUS
 from slidebench.envs.spec import targets, task_space
-from slidebench.envs.tabletop import DEFAULT_MOTION, N_SLOTS, make_environment
+from slidebench.envs.tabletop import DEFAULT_MOTION, N_SLOTS, Motion, make_environment
 
 CLEARLY_ABOVE = 0.002       # m above the resting height: "clearly above its support"
 MAX_AIRBORNE_MS = 30.0      # issue 14: average lift-off time per oracle episode
@@ -97,7 +97,7 @@ MAX_HOP = 0.005             # a horizontal strike lifts a resting object < 5 mm 
 MAX_REST_ERROR = 0.015      # and it comes to rest within 1.5 cm of the 1 ms physics
 
 
-def _strike(category: str, height: float, motion: object) -> tuple[float, np.ndarray]:
+def _strike(category: str, height: float, motion: Motion) -> tuple[float, np.ndarray]:
     """One full-speed stroke (+x, 0.15 m) whose pusher, its lowest point `height` above the table,
     meets a resting PushEnv object of `category` mid-stroke, head-on; then the hand holds still
     for 3 steps. Returns the object's largest rise and where it came to rest (x, y)."""
@@ -127,8 +127,7 @@ def _strike(category: str, height: float, motion: object) -> tuple[float, np.nda
         hop = max(hop, float(d_.qpos[adr + 2]) - rest)
 
     task.after_chunk = watch
-    env.step(task.workspace.to_action(tip + (0.15, 0.0, 0.0)))
-    for _ in range(3):
+    for _ in range(4):                  # the stroke, then the hand holds where it ended
         env.step(task.workspace.to_action(tip + (0.15, 0.0, 0.0)))
     return hop, d.qpos[adr:adr + 2].copy()
 
