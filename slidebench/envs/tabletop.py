@@ -53,6 +53,14 @@ TABLE_FRICTION = (0.3, 0.005, 0.0001)
 # stopped on a wrong normal while a finger pad slid over a can's top, reporting (and pushing out) a
 # 22 mm sideways penetration for one chunk between 2 mm vertical ones (tests/test_contacts.py).
 CCD_TOLERANCE = 1e-8
+# Iterations of MuJoCo's noslip post-solver: MuJoCo's default, 0 (our choice). composer's arena.xml
+# sets 5 with noslip_tolerance 0, so all 5 ran on every substep (until session 19) and cost 55% of
+# the physics (78 against 34 us per substep). It post-processes the friction rows to remove the
+# slip their soft time constant allows, which contacts.py sets on purpose. Without it, free 0.5
+# and 1 m/s slides stop within 1.2% of where they did (within 1.8% of Coulomb's distance); of
+# tests/test_pushing.py's 6 strikes, the 1 ms physics' rest within 3.4 mm of where they did, and
+# at 2.5 ms they rest within 1.1 cm of 1 ms (before: 0.9 cm) and hop at most 3.4 mm (4.0 mm).
+NOSLIP_ITERATIONS = 0
 
 ParamsSource = Mapping[str, Any] | Callable[[np.random.Generator], Mapping[str, Any]] | None
 
@@ -73,7 +81,7 @@ class Motion:
     up to 4 mm deep within one 5 ms step, the object goes from rest to the pusher's speed in that
     one step, and MuJoCo's convex contact model then lifts it off the table at about mu x its new
     sliding speed: struck cans, boxes and dishes hopped 7-13 mm and flew without friction. Over a
-    grid of 72 strikes (tests/test_contacts.py's strike; heights, offsets, yaws, stroke phases) the
+    grid of 72 strikes (tests/test_pushing.py's strike; heights, offsets, yaws, stroke phases) the
     objects came to rest a median 2.4 cm (at most 8.0 cm) from where they do at 1 ms steps; at
     2.5 ms a median 0.3 cm (at most 1.5 cm), hops at most 3.6 mm (with the friction rows' 30 ms,
     contacts.py); at 3.3 ms cans still slid 0.7 cm long. The normal rows' 10 ms time constant
@@ -177,6 +185,7 @@ class TabletopTask(composer.Task, abc.ABC):
         self._arena.mjcf_model.option.timestep = motion.timestep
         self._arena.mjcf_model.option.integrator = "implicitfast"
         self._arena.mjcf_model.option.ccd_tolerance = CCD_TOLERANCE
+        self._arena.mjcf_model.option.noslip_iterations = NOSLIP_ITERATIONS
         self._robot = Sawyer(actuated_fingers=self.actuated_fingers)
         self._arena.attach(self._robot).pos = ROBOT_BASE
         # slide positions = the fingertip's offset from home
