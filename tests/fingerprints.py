@@ -4,7 +4,9 @@ registered method on one target per family, so that a refactor can prove it chan
 `python tests/fingerprints.py` records them into tests/fingerprints.json for this machine's
 platform (floating-point results differ between CPU instruction sets and library versions, so a
 record is only compared where it was made); tests/test_fingerprints.py compares. Re-record only
-for a change that is meant to alter behaviour, and say so in its commit.
+for a change that is meant to alter behaviour, and say so in its commit: that drops the other
+platforms' records, which the change made stale. `--add-platform` keeps them, to record one more
+platform for unchanged behaviour.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import sys
 import tempfile
 from pathlib import Path
 
@@ -60,14 +63,15 @@ def fingerprint(method: str, task: str) -> dict[str, str]:
         return {name: hashlib.sha256((path / name).read_bytes()).hexdigest() for name in FILES}
 
 
-def record() -> dict[str, dict[str, dict[str, str]]]:
-    """Every method on every task of TASKS, under this platform's key (others are kept)."""
-    saved = json.loads(RECORD.read_text()) if RECORD.is_file() else {}
+def record(keep_others: bool = False) -> dict[str, dict[str, dict[str, str]]]:
+    """Every method on every task of TASKS, under this platform's key (with `keep_others`, the
+    other platforms' records stay)."""
+    saved = json.loads(RECORD.read_text()) if keep_others and RECORD.is_file() else {}
     saved[platform()] = {m: {t: fingerprint(m, t) for t in TASKS} for m in METHODS}
     RECORD.write_text(json.dumps(saved, indent=1, sort_keys=True) + "\n")
     return saved
 
 
 if __name__ == "__main__":
-    record()
+    record(keep_others="--add-platform" in sys.argv[1:])
     print(f"recorded {len(METHODS)} methods x {len(TASKS)} tasks for {platform()} in {RECORD}")
