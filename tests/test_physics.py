@@ -97,6 +97,23 @@ def test_each_category_slides_on_the_table_with_its_own_friction() -> None:
         assert slid == pytest.approx(expected, rel=0.15), (category, slid, expected)
 
 
+def test_objects_left_alone_earn_no_reward() -> None:
+    # Without the noslip post-solver, resting objects creep by fractions of a micrometre; the
+    # pre-training figures' "episodes that earned any reward" must not count that as a push.
+    from slidebench.figures.pretraining import REWARDED
+
+    env = slidebench.make_env("PushEnv", seed=1)
+    for _ in range(10):
+        ts = env.reset()
+        still = np.zeros(env.action_spec().shape)
+        still[:3] = env.task.workspace.to_action(np.array([0.0, 0.0, 0.2]))
+        episode_return = 0.0
+        while not ts.last():
+            ts = env.step(still)
+            episode_return += ts.reward
+        assert abs(episode_return) < REWARDED / 10, episode_return
+
+
 def test_a_collision_in_a_chunks_last_substep_is_seen_in_that_chunk() -> None:
     # Deterministic version of the case above: drive the fingertip down until the next substep
     # takes it below TABLE_CONTACT_Z, integrate exactly that substep as a chunk, and check the

@@ -65,10 +65,12 @@ GROUPS = {"object categories": ("_category",),
 CONCENTRATED_P = 0.9
 CONCENTRATED_STD = 0.5
 COLUMNS = 6                        # panels per row, the trends' row included
-# An episode counts as rewarded when |return| exceeds this (our threshold): one whose objects were
-# left alone returns 0 up to float round-off (at most 1e-16 on the PushEnv spot check's 9k
-# episodes), while the smallest pushes logged there pay ~1e-5.
-REWARDED = 1e-6
+# An episode counts as rewarded when |return| exceeds this (our threshold): 20 um of net progress
+# (push.REWARD_SCALE = 5 per metre). Objects left alone are not quite still: without the noslip
+# post-solver (session 19) their soft friction rows let them creep up to 0.4 um per episode,
+# returns up to 2.7e-6 over 60 PushEnv episodes with the hand held still (tests/test_physics.py);
+# the 1e-6 used before (when such episodes returned 0 up to round-off) then counted 40% of them.
+REWARDED = 1e-4
 
 
 class NotAPretrainingRun(ValueError):
