@@ -103,10 +103,10 @@ def test_objects_left_alone_earn_no_reward() -> None:
     from slidebench.figures.pretraining import REWARDED
 
     env = slidebench.make_env("PushEnv", seed=1)
+    still = np.zeros(env.action_spec().shape)
+    still[:3] = env.task.workspace.to_action(np.array(env.task.home))
     for _ in range(10):
         ts = env.reset()
-        still = np.zeros(env.action_spec().shape)
-        still[:3] = env.task.workspace.to_action(np.array([0.0, 0.0, 0.2]))
         episode_return = 0.0
         while not ts.last():
             ts = env.step(still)

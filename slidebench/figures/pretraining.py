@@ -68,8 +68,9 @@ COLUMNS = 6                        # panels per row, the trends' row included
 # An episode counts as rewarded when |return| exceeds this (our threshold): 20 um of net progress
 # (push.REWARD_SCALE = 5 per metre). Objects left alone are not quite still: without the noslip
 # post-solver (session 19) their soft friction rows let them creep up to 0.4 um per episode,
-# returns up to 2.7e-6 over 60 PushEnv episodes with the hand held still (tests/test_physics.py);
-# the 1e-6 used before (when such episodes returned 0 up to round-off) then counted 40% of them.
+# returns up to 2.7e-6 over 60 PushEnv episodes with the hand held still (tests/test_physics.py
+# holds such episodes below a tenth of this threshold); the 1e-6 used before (when they returned 0
+# up to round-off) counted 40% of them.
 REWARDED = 1e-4
 
 
