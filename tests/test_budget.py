@@ -145,3 +145,42 @@ def test_a_spot_check_without_target_runs_is_refused_in_one_line(
     err = capsys.readouterr().err
     assert "no pair of methods differs" in err and "Traceback" not in err
     assert not (tmp_path / "o").exists()
+
+
+def test_the_report_states_the_choice_its_validation_and_each_sweeps_cost(tmp_path: Path) -> None:
+    folder = write_spotcheck(tmp_path / "paper")
+    lab = tmp_path / "lab"
+    # a lab run of SAC, 10 episodes a round: at 1.0 from 100k, as its paper-budget run at 320k
+    sac = curve(1.0, 100_000).query("iteration <= 320_000")
+    synthetic.write_tree(sac.assign(sweep="spotcheck", method="sac", task="PushEnv-A",
+                                    variant="default", seed=0, status="complete"),
+                         lab, seconds=320.0, budget={**PAPER, "target_iters": 320_000})
+    sweeps = tmp_path / "sweeps"
+    sweeps.mkdir()
+    (sweeps / "comparison.yaml").write_text(yaml.safe_dump(
+        {"description": "two seeds of three methods", "methods": ["slide", "sac", "hrl"],
+         "tasks": ["PushEnv-A"], "seeds": [0, 1]}))
+    profile = tmp_path / "lab.yaml"
+    text = "\n".join(budget.report_lines(folder, {"PushEnv-A": 2.0}, lab_root=lab,
+                                         profile=profile, sweeps_dir=sweeps))
+    assert "chooses pretrain_iters 190,000, target_iters 320,000" in text
+    assert f"`{profile.as_posix()}` does not exist yet" in text
+    assert "sac on PushEnv-A at scale=lab: final return 1.000 against 1.000" in text
+    assert "stands as at the paper's budget against hrl, slide" in text
+    # 2 seeds x (slide's 190k pre-training at 9000 s / 500k + 320k target iterations of each of
+    # three methods: hrl and slide at 60 s / 800k, sac at its lab run's 320 s / 320k)
+    per_seed = 190_000 * 9000 / 500_000 + 2 * 320_000 * 60 / 800_000 + 320
+    (row,) = [line for line in text.splitlines() if line.startswith("| comparison |")]
+    assert row.split(" | ")[1:3] == ["8", f"{2 * per_seed / 3600:.1f}"]
+    profile.write_text(yaml.safe_dump({"budget": {**PAPER, "target_iters": 10_000}}))
+    again = "\n".join(budget.report_lines(folder, {"PushEnv-A": 2.0}, lab_root=lab,
+                                          profile=profile, sweeps_dir=sweeps))
+    assert "not this choice: copy" in again
+
+
+def test_the_report_says_why_no_scale_is_chosen_yet(tmp_path: Path) -> None:
+    folder = write_spotcheck(tmp_path / "paper")
+    (folder / "sac" / "PushEnv-A" / "default" / "seed0" / "status.json").write_text(
+        json.dumps({"state": "running"}))
+    (line,) = budget.report_lines(folder, {"PushEnv-A": 2.0}, lab_root=tmp_path / "lab")
+    assert line.startswith("Not chosen yet:") and "sac on PushEnv-A (running)" in line

@@ -45,6 +45,13 @@ from slidebench.figures.claims import EQUIVALENCE_MARGIN
 
 NAME = "budget"
 OUT = Path("paper/spotcheck")
+PROFILE = Path("slidebench/conf/scale/lab.yaml")
+"""Where the chosen profile is committed (`scale=lab`), copied from OUT/lab-scale.yaml."""
+LAB_RESULTS = Path("results/lab")
+"""Runs at scale=lab (`<results_dir>/lab/<sweep>/...`): the choice's validation and its measured cost."""
+SWEEPS = ("comparison", "ablation_terms", "ablation_skills", "ablation_entropy")
+"""The paper's sweeps (sweeps/<name>.yaml), projected at the chosen budget."""
+SLOTS = (2, 64)        # this machine's cores, and a 64-core Slurm partition
 ORDER_GAP = EQUIVALENCE_MARGIN
 """Two methods are tied when their final returns differ by less than this fraction of the oracle's
 return: the report's equivalence margin (claims.py)."""
@@ -279,6 +286,113 @@ def profile_text(choice: Choice, source: str) -> str:
             "method:\n"
             "  stage: {replay_capacity: 1000000, warmup: 5000}\n"
             "compile: true\n")
+
+
+def validation_lines(choice: Choice, curves: Mapping[tuple[str, str], pd.DataFrame],
+                     lab: Mapping[tuple[str, str], pd.DataFrame], oracle: Mapping[str, float],
+                     gap: float = ORDER_GAP) -> list[str]:
+    """Each lab target run against the paper-budget curves stopped at the chosen target budget: its
+    final return beside its paper-budget run's there, and whether it stands against every other
+    method's paper-budget run there as at the paper's budget."""
+    full = {(s.task, s.a, s.b): s.sign for s in choice.standings}
+    lines = []
+    for (task, method), run in sorted(lab.items()):
+        if task not in oracle or (task, method) not in curves:
+            continue
+        mine = float(run.sort_values("iteration")["average_return"].tail(stats.LAST_K).mean())
+        paper_at = final_at(curves[(task, method)], choice.target_iters)
+        held: list[str] = []
+        broken: list[str] = []
+        for (t, other), curve in sorted(curves.items()):
+            if t != task or other == method:
+                continue
+            a, b = sorted((method, other))
+            diff = mine - final_at(curve, choice.target_iters)
+            ok = sign(diff if a == method else -diff, gap * oracle[task]) == full[(task, a, b)]
+            (held if ok else broken).append(other)
+        verdict = (f"stands as at the paper's budget against {', '.join(held)}" if held else "")
+        verdict += ("; " if held and broken else "") + (
+            f"does not against {', '.join(broken)}" if broken else "")
+        lines.append(f"- {method} on {task} at scale=lab: final return {mine:.3f} against "
+                     f"{paper_at:.3f} for its paper-budget run stopped at "
+                     f"{choice.target_iters:,}" + (f"; it {verdict}" if verdict else "") + ".")
+    return lines
+
+
+def projection_lines(choice: Choice, rates: Mapping[tuple[str, str], float],
+                     sweeps_dir: Path = Path("sweeps"), slots: Sequence[int] = SLOTS) -> list[str]:
+    """Each paper sweep at the chosen budget: jobs, core-hours and wall time on each slot count,
+    every job priced by the measured cost per iteration of its method and kind."""
+    # planning a sweep imports hydra, torch and the methods: only here, not for the figure
+    from slidebench.sweep import projection
+    from slidebench.sweep.__main__ import prepare
+
+    budget = [f"budget.{k}={v}" for k, v in choice.profile().items()]
+    rows = []
+    for name in SWEEPS:
+        path = sweeps_dir / f"{name}.yaml"
+        if not path.is_file():
+            continue
+        _, plan = prepare(str(path), ["scale=paper", *budget])
+        try:
+            priced = projection.price(plan, rates)
+        except ValueError as err:      # no complete run of a kind the sweep has
+            return [f"No projection: {err}."]
+        spans = [projection.makespan(plan, priced.seconds, n) / 3600 for n in slots]
+        assumed = ", ".join(f"{m} {'pre-training' if k == 'pretrain' else 'target'}"
+                            for m, k in priced.assumed) or "–"
+        rows.append(f"| {name} | {len(plan)} | {priced.core_hours:.1f} | "
+                    + " | ".join(f"{h:.1f}" for h in spans) + f" | {assumed} |")
+    head = ("| sweep | jobs | core-hours | " + " | ".join(f"h on {n} cores" for n in slots)
+            + " | priced at the slowest of its kind |")
+    return [head, "|" + " --- |" * (len(slots) + 4), *rows] if rows else []
+
+
+def _measured(rates: Mapping[tuple[str, str], float], where: str) -> str:
+    return ", ".join(f"{m} {'pre-training' if k == 'pretrain' else 'target'} "
+                     f"{1000 * r:.1f} ms" for (m, k), r in sorted(rates.items())) + f" ({where})"
+
+
+def report_lines(folder: Path, oracle: Mapping[str, float], lab_root: Path = LAB_RESULTS,
+                 profile: Path = PROFILE, sweeps_dir: Path = Path("sweeps")) -> list[str]:
+    """The report's "scale=lab" subsection: the choice the spot check makes (or why it makes
+    none yet), whether the committed profile is that choice, its validation runs at scale=lab,
+    and each paper sweep's projected cost at it."""
+    from slidebench.sweep import projection
+
+    try:
+        curves, metrics, paper = read_spotcheck(folder)
+        choice = choose(curves, oracle, metrics, paper)
+    except (FileNotFoundError, ValueError) as err:   # NoOrderingError is a ValueError
+        return [f"Not chosen yet: {err}."]
+    lines = [f"`python -m slidebench.figures budget` on `{folder.as_posix()}` chooses "
+             + ", ".join(f"{k} {v:,}" for k, v in choice.profile().items()) + ":", "",
+             *(f"- {line}" for line in describe(choice, oracle)), ""]
+    committed = (yaml.safe_load(profile.read_text()) or {}).get("budget") if profile.is_file() else None
+    lines.append(f"`{profile.as_posix()}` " + (
+        "is this choice." if committed == choice.profile() else
+        f"holds {committed}, not this choice: copy `{OUT.as_posix()}/lab-scale.yaml` there."
+        if committed is not None else f"does not exist yet: copy `{OUT.as_posix()}/lab-scale.yaml` there."))
+    lab_folder = lab_root / folder.name
+    lab = {(r.task, r.method): results.read_eval(r.path)
+           for r in spotcheck.run_table(lab_folder).itertuples()
+           if r.kind == "target stage" and r.state == "complete"} if lab_folder.is_dir() else {}
+    checked = validation_lines(choice, curves, lab, oracle)
+    lines += ["", *checked] if checked else [
+        "", f"No complete target run at scale=lab under `{lab_folder.as_posix()}` validates it yet "
+        f"(`python -m slidebench.sweep sweeps/{folder.name}.yaml scale=lab methods=[sac] "
+        "tasks=[PushEnv-A]`)."]
+    paper_rates = projection.measured_rates(folder.parent)
+    lab_rates = projection.measured_rates(lab_root) if lab_root.is_dir() else {}
+    table = projection_lines(choice, {**paper_rates, **lab_rates}, sweeps_dir)
+    if table:
+        sources = [_measured(lab_rates, "scale=lab runs")] if lab_rates else []
+        rest = {k: v for k, v in paper_rates.items() if k not in lab_rates}
+        sources += [_measured(rest, "paper-budget runs, their denser evaluations included")] if rest else []
+        lines += ["", "Each paper sweep from scratch at this budget, every job priced by the measured "
+                  "seconds per iteration of its method and kind: " + "; ".join(sources) + ".",
+                  "", *table]
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:

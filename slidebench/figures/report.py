@@ -302,7 +302,7 @@ def build(frame: pd.DataFrame, oracle: pd.DataFrame, root: str | Path, *,
 
 def main(argv: list[str] | None = None) -> int:
     """`python -m slidebench.figures report`: write paper/REPORT.md."""
-    from slidebench.figures import spotcheck  # its section only here: `spotcheck` is also an argument above
+    from slidebench.figures import budget, spotcheck  # only here: `spotcheck` is also an argument above
 
     def options(p: argparse.ArgumentParser) -> None:
         p.add_argument("--spotcheck", type=Path, default=spotcheck.FOLDER,
@@ -318,12 +318,14 @@ def main(argv: list[str] | None = None) -> int:
     args = parse("report", __doc__.splitlines()[0], argv, options)
     frame = data.load_results(args.results)
     oracle = data.require_oracle(args.results)
+    returns = spotcheck.oracle_returns(oracle)
     text = build(frame, oracle, args.results, sweeps_dir=args.sweeps,
                  allow_missing=args.allow_missing,
-                 spotcheck=spotcheck.section(args.spotcheck, spotcheck.oracle_returns(oracle), [
+                 spotcheck=spotcheck.section(args.spotcheck, returns, [
                      p.relative_to(args.out).as_posix() for ext in ("png", "gif")
                      for p in sorted((args.out / "spotcheck").glob(f"*.{ext}"))],
-                     spotcheck.superseded_folders(args.superseded), args.probes))
+                     spotcheck.superseded_folders(args.superseded), args.probes,
+                     budget.report_lines(args.spotcheck, returns, sweeps_dir=args.sweeps)))
     args.out.mkdir(parents=True, exist_ok=True)
     path = args.out / "REPORT.md"
     path.write_text(text)

@@ -23,7 +23,7 @@ from slidebench.figures.claims import COMPETITIVE_GAP, EQUIVALENCE_MARGIN  # the
 
 FOLDER = Path("results/paper/spotcheck")
 SUPERSEDED = Path("results/paper-legacy")   # spot checks of earlier code, kept as evidence
-PROBES = Path("results/paper/probes")        # pre-training probes (README, "Probes")
+PROBES = Path("results/paper/probes")        # pre-training probes (paper/spotcheck-journal.md)
 MULTI_MODE, SINGLE_MODE = "PushEnv-A", "PushEnv-B"
 BASELINES = ("sac", "hrl", "uniform")
 LEARNERS = {"sac/": "critic_loss", "skill/": "critic_loss", "dqn/": "loss"}
@@ -297,9 +297,10 @@ def probe_lines(probes: Path, folder: Path) -> list[str]:
 
 def section(folder: Path = FOLDER, oracle: Mapping[str, float] | None = None,
             images: Sequence[str] = (), superseded: Sequence[Path] = (),
-            probes: Path | None = None) -> str:
+            probes: Path | None = None, lab: Sequence[str] = ()) -> str:
     """The "Paper-budget spot check" section's markdown ('' when neither `folder` nor a
-    `superseded` folder holds a run); `images`: its figures, as paths relative to the report.
+    `superseded` folder holds a run); `images`: its figures, as paths relative to the report;
+    `lab`: the scale=lab subsection's lines (figures.budget.report_lines).
     Superseded folders hold spot checks made with earlier code: listed with what their
     pre-trainings learned, never held against the claims. `probes`: a folder of pre-training
     probes, each set beside the spot check's pre-training of its family (`probe_lines`)."""
@@ -310,16 +311,21 @@ def section(folder: Path = FOLDER, oracle: Mapping[str, float] | None = None,
     out = [current or ("No spot-check run at the current code yet (`python -m slidebench.sweep "
                        f"sweeps/spotcheck.yaml`, results in `{folder.as_posix()}`).")]
     out += [f"![{Path(image).stem}]({image})" for image in images]
+    if current and lab:
+        out += ["", "### A laptop scale chosen from it: `scale=lab`", "",
+                "The smallest budget at which the spot check's orders between methods had "
+                "appeared (issue 15; README, \"Paper-budget spot check\", has the rules).", "", *lab]
     probed = probe_lines(probes, folder) if probes is not None else []
     if probed:
         out += ["", "### Pre-training probes", "",
                 "Pre-trainings that change one thing of SLIDE's to test a hypothesis about what "
-                "its skills learned (README, \"Probes\"); not compared with the paper's claims.",
+                "its skills learned (paper/spotcheck-journal.md); not compared with the paper's claims.",
                 "", *probed]
     for f, text in old:
         out += ["", f"### Superseded: `{f.as_posix()}`", "",
                 "Made with earlier code, whose defects the README's \"Paper-budget spot check\" "
-                "names; not compared with the paper's claims.", "", text]
+                "names (paper/spotcheck-journal.md has the account); not compared with the paper's "
+                "claims.", "", text]
     return "\n".join(out)
 
 
