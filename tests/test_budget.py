@@ -184,3 +184,10 @@ def test_the_report_says_why_no_scale_is_chosen_yet(tmp_path: Path) -> None:
         json.dumps({"state": "running"}))
     (line,) = budget.report_lines(folder, {"PushEnv-A": 2.0}, lab_root=tmp_path / "lab")
     assert line.startswith("Not chosen yet:") and "sac on PushEnv-A (running)" in line
+
+
+@pytest.mark.parametrize(("target", "every"), [(50_000, 2000), (320_000, 16_000), (10_000, 1000),
+                                               (130_000, 5000)])
+def test_the_lab_evaluation_period_divides_the_target_budget(target: int, every: int) -> None:
+    assert budget.eval_period(target) == every
+    assert target % every == 0 and target // every >= min(budget.EVAL_ROUNDS, target // 1000)

@@ -108,6 +108,15 @@ def round_up(value: float, step: int = ROUND_TO) -> int:
     return max(step, int(math.ceil(value / step)) * step)
 
 
+def eval_period(target: int, rounds: int = EVAL_ROUNDS, step: int = 1000) -> int:
+    """The evaluation period of a lab target run: a multiple of `step` that divides `target`
+    (so the last round is at the end), giving at least `rounds` rounds where it can."""
+    every = max(step, target // rounds // step * step)
+    while target % every:
+        every -= step
+    return max(every, step)
+
+
 def final_at(curve: pd.DataFrame, iteration: int, last_k: int = stats.LAST_K) -> float:
     """The figures' final return of a run stopped at `iteration`: the mean of its last `last_k`
     evaluations at or before it."""
@@ -222,7 +231,7 @@ def choose(curves: Mapping[tuple[str, str], pd.DataFrame], oracle: Mapping[str, 
     settled_pre = [v for d in pre.values() for v in d.values()]
     # no pre-training curves, no proxy: keep the paper's pre-training budget
     pretrain = round_up(max(settled_pre)) if settled_pre else int(paper["pretrain_iters"])
-    every = max(1000, round_up(target / EVAL_ROUNDS, 1000))
+    every = eval_period(target)
     episodes = eval_episodes(curves, ordered, target, int(paper["eval_episodes"]))
     return Choice(min(pretrain, int(paper["pretrain_iters"])), target, every, episodes,
                   all_standings, settled, pre, dict(paper))
