@@ -271,7 +271,7 @@ def test_example_adapter_registers_and_runs() -> None:
     (["run_dir={file}"], "run_dir: got"),
     (["results_dir={file}/sub"], "results_dir: got"),
     (["method=slid"], "method: got 'slid', expected one of dads, diayn, hrl, sac, slide, uniform"),
-    (["scale=big"], "scale: got 'big', expected one of mini, paper, smoke"),
+    (["scale=big"], "scale: got 'big', expected one of lab, mini, paper, smoke"),
     (["foo=1"], "foo: not a config key; the top level has budget,"),
     (["method.sac.lrr=1"], "method.sac.lrr: not a config key; method.sac has batch_size,"),
     (["method.n_skills=0", "run_dir={tmp}/fresh"], "method.n_skills: got 0"),
