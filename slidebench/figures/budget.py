@@ -348,8 +348,7 @@ def projection_lines(choice: Choice, rates: Mapping[tuple[str, str], float],
         except ValueError as err:      # no complete run of a kind the sweep has
             return [f"No projection: {err}."]
         spans = [projection.makespan(plan, priced.seconds, n) / 3600 for n in slots]
-        assumed = ", ".join(f"{m} {'pre-training' if k == 'pretrain' else 'target'}"
-                            for m, k in priced.assumed) or "–"
+        assumed = ", ".join(f"{m} {_kind(k)}" for m, k in priced.assumed) or "–"
         rows.append(f"| {name} | {len(plan)} | {priced.core_hours:.1f} | "
                     + " | ".join(f"{h:.1f}" for h in spans) + f" | {assumed} |")
     head = ("| sweep | jobs | core-hours | " + " | ".join(f"h on {n} cores" for n in slots)
@@ -357,9 +356,14 @@ def projection_lines(choice: Choice, rates: Mapping[tuple[str, str], float],
     return [head, "|" + " --- |" * (len(slots) + 4), *rows] if rows else []
 
 
+def _kind(kind: str) -> str:
+    """A projection kind ("pretrain" | "run") in the report's words."""
+    return "pre-training" if kind == "pretrain" else "target"
+
+
 def _measured(rates: Mapping[tuple[str, str], float], where: str) -> str:
-    return ", ".join(f"{m} {'pre-training' if k == 'pretrain' else 'target'} "
-                     f"{1000 * r:.1f} ms" for (m, k), r in sorted(rates.items())) + f" ({where})"
+    return ", ".join(f"{m} {_kind(k)} {1000 * r:.1f} ms"
+                     for (m, k), r in sorted(rates.items())) + f" ({where})"
 
 
 def report_lines(folder: Path, oracle: Mapping[str, float], lab_root: Path = LAB_RESULTS,
