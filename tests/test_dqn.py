@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import io
+import math
 import shutil
 
 import numpy as np
@@ -71,6 +72,15 @@ def test_double_dqn_target_evaluates_the_online_choice_with_the_target_net() -> 
                           gamma=0.5)
     # Row 0: online picks action 1, the target values it 4 (not its own max, 9). Row 1 ends.
     torch.testing.assert_close(y, torch.tensor([1.0 + 0.5 * 4.0, 0.5]))
+
+
+def test_double_dqn_target_is_clipped_to_the_bound() -> None:
+    online = torch.tensor([[1.0, 3.0], [0.0, 2.0], [0.0, 0.0]])
+    target = torch.tensor([[0.0, 40.0], [0.0, -40.0], [0.0, 0.0]])
+    reward = torch.tensor([0.0, 0.0, 0.5])
+    args = (reward, torch.ones(3), online, target, 0.5)
+    torch.testing.assert_close(double_dqn_target(*args, bound=3.0), torch.tensor([3.0, -3.0, 0.5]))
+    torch.testing.assert_close(double_dqn_target(*args), torch.tensor([20.0, -20.0, 0.5]))
 
 
 def test_target_network_is_a_frozen_copy_between_periods() -> None:
@@ -186,15 +196,27 @@ def _noise_replay(size: int, k: int, seed: int) -> tuple[ObsLayout, ReplayBuffer
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("period", "bounded"), [(DQNConfig().target_period, True), (50, False)])
-def test_q_of_pure_noise_rewards_stays_near_zero(period: int, bounded: bool) -> None:
+@pytest.mark.parametrize(("period", "bound", "limit"), [
+    (DQNConfig().target_period, math.inf, 0.5), (50, math.inf, None), (50, 2.0, 2.5)])
+def test_q_of_pure_noise_rewards_stays_near_zero(period: int, bound: float,
+                                                 limit: float | None) -> None:
     """64 skills, every transition replayed ~40 times (SLIDE's high-level replay ratio is ~128):
     with the default periodic target, mean Q stays within 0.5 of the true 0 once the target has
     been copied; with a target that trails the online network by a few dozen updates (as a Polyak
-    average does), the same data diverge (a period of 200 still climbs past 2.5 in 3k updates)."""
+    average does), the same data diverge (a period of 200 still climbs past 2.5 in 3k updates),
+    unless the TD targets are clipped to what the task can pay, which holds Q near that bound."""
     layout, replay = _noise_replay(10_000, 64, seed=0)
-    learner = DQNLearner(layout, 64, dataclasses.replace(DQNConfig(), target_period=period), 0)
+    learner = DQNLearner(layout, 64, dataclasses.replace(DQNConfig(), target_period=period), 0,
+                         value_bound=bound)
     rng = np.random.default_rng(1)
     q = [learner.update(replay.sample(128, rng))["q_mean"] for _ in range(3_000)]
     late = np.abs(np.asarray(q[2_500:]))
-    assert (late.max() < 0.5) if bounded else (late.max() > 10.0)
+    assert (late.max() < limit) if limit is not None else (late.max() > 10.0)
+
+
+def test_clip_target_off_leaves_the_targets_unbounded() -> None:
+    """`DQNConfig.clip_target=False` ignores the bound: the learner's targets are the plain ones."""
+    on = DQNLearner(LAYOUT, 3, FAST, seed=0, value_bound=1.0)
+    off = DQNLearner(LAYOUT, 3, dataclasses.replace(FAST, clip_target=False), seed=0,
+                     value_bound=1.0)
+    assert on.target_bound == 1.0 and off.target_bound == math.inf

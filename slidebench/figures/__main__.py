@@ -43,6 +43,8 @@ COMMANDS: dict[str, Command] = {
     "feasibility": Command("slidebench.figures.feasibility", "feasibility RUN_DIR...: how often "
                                                              "pre-training runs' skills earn "
                                                              "reward, side by side"),
+    "skills": Command("slidebench.figures.skills", "skills RUN_DIR...: each pre-trained skill "
+                                                   "alone on a target task, without pi_h"),
     "budget": Command("slidebench.figures.budget", "the smallest scale (scale=lab) at which the "
                                                    "paper-budget spot check's orders appeared"),
     "profile": Command("slidebench.figures.profiles", "performance profile and IQM/mean CIs"),

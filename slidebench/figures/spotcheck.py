@@ -18,7 +18,7 @@ import pandas as pd
 import yaml
 
 from slidebench import results
-from slidebench.figures import behaviour, feasibility, pretraining, stats
+from slidebench.figures import behaviour, feasibility, pretraining, skills, stats
 from slidebench.figures.claims import COMPETITIVE_GAP, EQUIVALENCE_MARGIN  # their rules, one seed
 
 FOLDER = Path("results/paper/spotcheck")
@@ -133,6 +133,18 @@ def pretraining_lines(summary: Mapping[str, Any], family: str) -> list[str]:
         lines.append(f"- destinations per skill: mean max p {goals['mean_max_p']:.2f} against the "
                      f"uniform's {goals['uniform_max_p']:.2f}")
     return lines
+
+
+def skill_lines(run_dir: Path, oracle: Mapping[str, float]) -> list[str]:
+    """How a pre-training run's skills did alone on each target they were rolled out on
+    (`python -m slidebench.figures skills`, cached in the run directory); [] without a rollout."""
+    out = []
+    for path in sorted(run_dir.glob("skills-on-*.csv")):
+        table = pd.read_csv(path, dtype={"fingerprint": str})
+        if not table.empty:
+            target = str(table["target"].iloc[0])
+            out.append(skills.summary_line(table, skills.method_of(run_dir), oracle.get(target)))
+    return out
 
 
 def _complete_targets(table: pd.DataFrame) -> pd.DataFrame:
@@ -344,7 +356,7 @@ def _runs(folder: Path, oracle: Mapping[str, float], claims: bool) -> str:
            "| " + " | ".join(shown.columns) + " |", "| " + " | ".join("---" for _ in shown.columns) + " |",
            *("| " + " | ".join(r) + " |" for r in rows), ""]
     for run, summary in pretraining_summaries(folder):
-        out += pretraining_lines(summary, run.family) + [""]
+        out += pretraining_lines(summary, run.family) + skill_lines(run.path, oracle) + [""]
     out += behaviour_lines(table) + health_lines(table)
     if claims:
         out += ["The paper's target-task claims against this one seed:", "",

@@ -13,6 +13,7 @@ runs eagerly or compiled as one graph (the pieces in `flat.py`).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -66,6 +67,14 @@ class DQNConfig(NetworkConfig):
     step horizon (README, "What differs from the paper": mean Q 3.3 vs 0.6 with this period on
     replayed data whose true value is 0). Shorter periods propagate value faster but keep more of
     the bias (500: 2.5)."""
+    clip_target: bool = True
+    """Clip each TD target to [-B, B], B the most the target task can pay (`EnvInfo.return_bound`;
+    our choice, because no true Q lies outside it). Without it, the rare states far from the rest
+    of the replay (the fingertip low in a corner of the workspace) bootstrap off their own
+    near-copies in the next step and climb without bound: in SLIDE's paper-budget PushEnv-A run
+    the Q of 0.05% of the replay reached 1.5e7, and fitting those values killed every hidden unit
+    on the other states, so pi_h's Q was one constant vector and it picked one skill everywhere
+    (README, "What differs from the paper")."""
     compile: bool = False
     """Compile the whole update with torch.compile (fullgraph); falls back to eager on failure."""
 
@@ -78,11 +87,14 @@ def linear_epsilon(step: int, start: float, end: float, decay_steps: int) -> flo
 
 
 def double_dqn_target(
-    reward: Tensor, discount: Tensor, q_next_online: Tensor, q_next_target: Tensor, gamma: float
+    reward: Tensor, discount: Tensor, q_next_online: Tensor, q_next_target: Tensor, gamma: float,
+    bound: float = math.inf,
 ) -> Tensor:
-    """r + gamma * d * Q_target(s', argmax_a Q_online(s', a)) (van Hasselt et al. 2016, eq. 4)."""
+    """r + gamma * d * Q_target(s', argmax_a Q_online(s', a)) (van Hasselt et al. 2016, eq. 4),
+    clipped to [-bound, bound]."""
     best = q_next_online.argmax(dim=-1, keepdim=True)
-    return reward + gamma * discount * q_next_target.gather(-1, best).squeeze(-1)
+    y = reward + gamma * discount * q_next_target.gather(-1, best).squeeze(-1)
+    return y.clamp(-bound, bound) if math.isfinite(bound) else y
 
 
 def dqn_loss(q_taken: Tensor, target: Tensor, huber_delta: float) -> Tensor:
@@ -103,18 +115,20 @@ class DQNLearner:
     """Double DQN over flat observations (`ObsLayout.flatten`) and `n_actions` discrete actions.
 
     `stage_steps` is the length of the stage it acts in (calls to `act` with the schedule), which
-    `DQNConfig.epsilon_decay` is a fraction of.
+    `DQNConfig.epsilon_decay` is a fraction of. `value_bound` is the most the task can pay, which
+    TD targets are clipped to under `DQNConfig.clip_target` (infinite: no clipping).
 
     `update` takes a batch dict with obs, action (integer indices, [B] or [B, 1], any dtype),
     reward, next_obs and discount, and returns scalar metrics.
     """
 
     def __init__(self, layout: ObsLayout, n_actions: int, cfg: DQNConfig, seed: int,
-                 stage_steps: int = 0) -> None:
+                 stage_steps: int = 0, value_bound: float = math.inf) -> None:
         self.layout = layout
         self.n_actions = n_actions
         self.cfg = cfg
         self.epsilon_decay_steps = round(cfg.epsilon_decay * stage_steps)
+        self.target_bound = value_bound if cfg.clip_target else math.inf
         self.device = torch.device(cfg.device)
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(int(np.random.SeedSequence(seed).generate_state(1)[0]))
@@ -193,7 +207,8 @@ class DQNLearner:
         params = self._net.unflatten(theta)
         with torch.no_grad():
             y = double_dqn_target(reward, discount, self._q(params, next_obs),
-                                  self._q(self._net.unflatten(target), next_obs), cfg.gamma)
+                                  self._q(self._net.unflatten(target), next_obs), cfg.gamma,
+                                  self.target_bound)
         q_taken = self._q(params, obs).gather(-1, action.unsqueeze(-1)).squeeze(-1)
         loss = dqn_loss(q_taken, y, cfg.huber_delta)
         grads = torch.autograd.grad(loss, leaves(params))

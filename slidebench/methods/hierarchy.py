@@ -30,7 +30,8 @@ class SkillHierarchy:
                  stage: StageConfig, seed: int) -> None:
         self.skills, self.n_skills, self.stage = skills, n_skills, stage
         self.return_bound = info.return_bound
-        self.high = DQNLearner(info.layout, n_skills, dqn, seed, stage_steps=info.target_iters)
+        self.high = DQNLearner(info.layout, n_skills, dqn, seed, stage_steps=info.target_iters,
+                               value_bound=info.return_bound)
         self.rng = np.random.default_rng(np.random.SeedSequence(seed).generate_state(1)[0])
         obs_dim = info.layout.flat_dim
         high_replay = ReplayBuffer(stage.replay_capacity, obs_dim, 1)   # action = z
