@@ -181,7 +181,8 @@ def figures(session: nox.Session) -> None:
     for a fresh laptop-scale reproduction's), and the paper-budget spot check's figures from
     results/paper/spotcheck: each pre-training's figure (Uniform's in paper/spotcheck/uniform, a
     probe's of results/paper/probes in paper/spotcheck/<its variant>), how often their skills
-    earned reward side by side, Fig. 5 from SLIDE's last recordings, the target runs' curves
+    earned reward side by side, each family's pre-trained skills alone on its multi-mode target
+    (rolled out once, then cached in the run), Fig. 5 from SLIDE's last recordings, the target runs' curves
     against the oracle (a probe's in paper/spotcheck/probes), and the
     scale=lab choice once every spot-check run is complete."""
     install(session)
@@ -200,6 +201,11 @@ def figures(session: nox.Session) -> None:
     if runs or uniform:
         shared_run(session, *FIGURES, "feasibility", *runs, *uniform, *probes, "--out",
                    SPOTCHECK_OUT)
+    for family in sorted({Path(run).parts[-3] for run in [*runs, *uniform]}):
+        # each family's skills alone on its multi-mode target, from each run's cached rollout
+        shared_run(session, *FIGURES, "skills",
+                   *(run for run in [*runs, *uniform] if Path(run).parts[-3] == family),
+                   "--target", f"{family}-A", "--out", SPOTCHECK_OUT, "--if-stale")
     if has_evaluations():
         shared_run(session, *FIGURES, "curves", SPOTCHECK.as_posix(), "--out", SPOTCHECK_OUT)
     if has_evaluations(PROBES):          # target runs from a probe's skills

@@ -83,3 +83,26 @@ def test_superseded_spot_checks_are_listed_but_not_held_to_the_claims(tmp_path: 
     assert "claims against this one seed" not in text
     assert spotcheck.superseded_folders(old.parent) == [old]
     assert spotcheck.section(current, ORACLE, superseded=[tmp_path / "none"]) == ""
+
+
+def test_pi_h_values_stand_beside_what_its_episodes_earned(tmp_path: Path) -> None:
+    """A pi_h whose Q climbs to 3 while its episodes earn 0.1 shows both numbers and its peak; a
+    flat method (no dqn/ metrics) has no row."""
+    import json
+
+    finals = {("uniform", "PushEnv-A"): 0.1, ("sac", "PushEnv-A"): 0.5}
+    folder = _tree(tmp_path, finals)
+    rows = []
+    for it in range(1, 1001):
+        rows.append({"phase": "target", "iteration": it, "dqn/q_mean": 3.0 * it / 1000,
+                     "dqn/loss": 0.01, "dqn/return_bound": 9.0})
+        if it % 20 == 0:
+            rows.append({"phase": "target", "iteration": it, "return": 0.1})
+    run = folder / "uniform" / "PushEnv-A" / "default" / "seed0"
+    (run / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    lines = spotcheck.health_lines(spotcheck.run_table(folder))
+    value_rows = [line for line in lines if line.startswith("| uniform | PushEnv-A | 2.")]
+    assert len(value_rows) == 1
+    # last tenth: iterations 901-1000, mean Q 2.85; peak bin (991-1000) 2.99 at its mean iteration
+    assert value_rows[0] == "| uniform | PushEnv-A | 2.85 | 2.99 at 996 | 0.1 | 9 |"
+    assert not any(line.startswith("| sac | PushEnv-A | ") and "| 9 |" in line for line in lines)

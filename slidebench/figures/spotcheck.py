@@ -247,9 +247,9 @@ def behaviour_lines(table: pd.DataFrame) -> list[str]:
 
 def health_lines(table: pd.DataFrame) -> list[str]:
     """The learners of each complete target run over its target stage (the flat SAC, the
-    skills' SAC, pi_h's DQN): a critic that diverged explains a curve better than any claim; []
-    when no complete run logged one."""
-    rows = []
+    skills' SAC, pi_h's DQN), and pi_h's values against what its episodes earned: a critic that
+    diverged explains a curve better than any claim; [] when no complete run logged one."""
+    rows, values = [], []
     for r in _complete_targets(table).itertuples():
         path = results.metrics_file(r.path)
         metrics = pretraining.read_metrics(path, "target") if path is not None else None
@@ -265,13 +265,43 @@ def health_lines(table: pd.DataFrame) -> list[str]:
                         f"{health['critic_loss_median']:.3g} | {health['critic_loss_max']:.3g} at "
                         f"{health['critic_loss_max_at']:,.0f} | {health['critic_loss_last']:.3g} | "
                         f"{alpha} |")
-    if not rows:
-        return []
-    return ["The learners of each complete target run over its target stage (means over bins of "
-            "1% of the run; sac: the flat baseline's SAC, skill: the skills' SAC, dqn: pi_h, whose "
-            "TD loss stands in the critic-loss columns):", "",
-            "| method | task | learner | critic loss, median bin | peak | last bin | α |",
-            "| --- | --- | --- | --- | --- | --- | --- |", *rows, ""]
+        value = pi_h_values(metrics)
+        if value:
+            values.append(f"| {r.method} | {r.task} | {value['q_tail']:.3g} | {value['q_peak']:.3g} "
+                          f"at {value['q_peak_at']:,.0f} | {value['return_tail']:.3g} | "
+                          f"{value['bound']:.3g} |")
+    out = []
+    if rows:
+        out += ["The learners of each complete target run over its target stage (means over bins "
+                "of 1% of the run; sac: the flat baseline's SAC, skill: the skills' SAC, dqn: "
+                "pi_h, whose TD loss stands in the critic-loss columns):", "",
+                "| method | task | learner | critic loss, median bin | peak | last bin | α |",
+                "| --- | --- | --- | --- | --- | --- | --- |", *rows, ""]
+    if values:
+        out += ["pi_h's values against what its episodes earned (`dqn/q_mean`, the mean Q of each "
+                "update's batch of replayed steps, whose true value is the discounted rest of an "
+                "episode's return, so a Q well above the training episodes' returns is "
+                "overestimated; the return bound is the most the task can pay):", "",
+                f"| method | task | Q, last {pretraining.TAIL_FRACTION:.0%} of the stage | peak bin "
+                f"(1% of the run) | training episodes' mean return, last "
+                f"{pretraining.TAIL_FRACTION:.0%} | return bound |",
+                "| --- | --- | --- | --- | --- | --- |", *values, ""]
+    return out
+
+
+def pi_h_values(metrics: pd.DataFrame) -> dict[str, float]:
+    """pi_h's batch-mean Q over a target stage's metrics: its mean over the last tenth, its peak
+    bin of 1% and where, beside the training episodes' mean return over the last tenth and the
+    return bound; {} for a run without pi_h."""
+    if "dqn/q_mean" not in metrics or metrics["dqn/q_mean"].isna().all():
+        return {}
+    tail = pretraining.binned(metrics, pretraining.TAIL_FRACTION).iloc[-1]
+    trend = pretraining.binned(metrics)
+    peak = int(trend["dqn/q_mean"].idxmax())
+    return {"q_tail": float(tail["dqn/q_mean"]), "q_peak": float(trend["dqn/q_mean"].max()),
+            "q_peak_at": float(trend["iteration"].iloc[peak]),
+            "return_tail": float(tail["return"]),
+            "bound": float(metrics["dqn/return_bound"].dropna().iloc[-1])}
 
 
 def pretraining_summaries(folder: Path) -> list[tuple[pretraining.PretrainingRun, dict[str, Any]]]:
