@@ -55,11 +55,16 @@ NOT_IDENTITY = ("run_dir", "results_dir", "scale", "pretrained", "progress", "re
 """Config keys that say where a run lives or how it reports, not what it computes (`scale` names
 the profile whose budget the run has: the budget itself is part of the identity)."""
 NOT_IDENTITY_PREFIX = "record"
-INTRODUCED = {"method.partition_bins": 4}
+INTRODUCED = {"method.partition_bins": 4, "method.dqn.clip_target": False}
 """Config keys added after runs in results/ were recorded, each with the value under which the
 code that predates it computes the same thing (`partition_bins` is read only by
-`generator=partition`, which came with it). A run stored without such a key is the same run as
-one planned with that value, so adding a key never orphans the runs already made."""
+`generator=partition`, which came with it; pi_h's TD targets were not clipped before
+`clip_target`). A run stored without such a key is the same run as one planned with that value,
+so adding a key never orphans the runs already made."""
+TARGET_STAGE_ONLY = ("method.dqn.",)
+"""Config key prefixes that only the target stage reads (pi_h's DQN): a pre-training-only run
+(`pretrain_only`) computes the same skills whatever they say, so changing pi_h never orphans the
+pre-training its target runs start from."""
 
 
 def _flatten(tree: Mapping[str, Any], prefix: str = "") -> Iterator[tuple[str, Any]]:
@@ -79,8 +84,10 @@ def config_differences(path: Path, cfg: Mapping[str, Any]) -> list[str]:
         return []
     stored = dict(_flatten(yaml.safe_load(stored_path.read_text()) or {}))
     planned = dict(_flatten(cfg))
+    pretraining = bool(stored.get("pretrain_only")) and bool(planned.get("pretrain_only"))
     keys = sorted(k for k in set(stored) | set(planned)
-                  if k not in NOT_IDENTITY and not k.startswith(NOT_IDENTITY_PREFIX))
+                  if k not in NOT_IDENTITY and not k.startswith(NOT_IDENTITY_PREFIX)
+                  and not (pretraining and k.startswith(TARGET_STAGE_ONLY)))
     return [f"{k}: {stored.get(k, '<unset>')!r} on disk, {planned.get(k, '<unset>')!r} now"
             for k in keys if stored.get(k, INTRODUCED.get(k, "<unset>")) != planned.get(k, "<unset>")]
 

@@ -8,9 +8,11 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 import pytest
+import yaml
 
 from slidebench import results
 
@@ -155,10 +157,34 @@ def test_a_run_made_before_a_key_existed_is_the_run_planned_with_its_neutral_val
     """Adding a config key must not orphan the runs already in results/ (session 15's
     `method.partition_bins` made the committed pre-trainings unresumable); another value is
     still another run."""
-    section, name = key.split(".")
-    (tmp_path / "config.yaml").write_text("seed: 0\n" + section + ":\n  other: 1\n")
-    planned = {"seed": 0, section: {"other": 1, name: results.INTRODUCED[key]}}
-    assert results.config_differences(tmp_path, planned) == []
-    changed = {"seed": 0, section: {"other": 1, name: "something else"}}
-    assert results.config_differences(tmp_path, changed) == [
+    *sections, name = key.split(".")
+
+    def config(**leaf: Any) -> dict[str, Any]:
+        tree: dict[str, Any] = {"other": 1, **leaf}
+        for section in reversed(sections):
+            tree = {section: tree}
+        return {"seed": 0, **tree}
+
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(config()))
+    assert results.config_differences(tmp_path, config(**{name: results.INTRODUCED[key]})) == []
+    assert results.config_differences(tmp_path, config(**{name: "something else"})) == [
         f"{key}: '<unset>' on disk, 'something else' now"]
+
+
+def test_a_pre_training_is_the_same_run_whatever_pi_h_is(tmp_path: Path) -> None:
+    """The skills of a pre-training-only run do not depend on the target stage's DQN, so a change
+    to it keeps the pre-training; a target run under another DQN is another run."""
+    def config(pretrain_only: bool, period: int) -> dict[str, Any]:
+        return {"seed": 0, "pretrain_only": pretrain_only,
+                "method": {"n_skills": 4, "dqn": {"target_period": period}}}
+
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(config(True, 2000)))
+    assert results.config_differences(tmp_path, config(True, 500)) == []
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(config(False, 2000)))
+    assert results.config_differences(tmp_path, config(False, 500)) == [
+        "method.dqn.target_period: 2000 on disk, 500 now"]
+    stored = config(True, 2000)
+    stored["method"]["n_skills"] = 8                 # the skills' own keys still make the run
+    (tmp_path / "config.yaml").write_text(yaml.safe_dump(stored))
+    assert results.config_differences(tmp_path, config(True, 500)) == [
+        "method.n_skills: 8 on disk, 4 now"]
