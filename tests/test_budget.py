@@ -143,7 +143,7 @@ def test_a_spot_check_without_target_runs_is_refused_in_one_line(
         shutil.rmtree(folder / method / "PushEnv-A")
     assert figures_main(["budget", "--spotcheck", str(folder), "--out", str(tmp_path / "o")]) == 1
     err = capsys.readouterr().err
-    assert "no pair of methods differs" in err and "Traceback" not in err
+    assert "no task has two complete target runs yet" in err and "Traceback" not in err
     assert not (tmp_path / "o").exists()
 
 
@@ -182,8 +182,15 @@ def test_the_report_says_why_no_scale_is_chosen_yet(tmp_path: Path) -> None:
     folder = write_spotcheck(tmp_path / "paper")
     (folder / "sac" / "PushEnv-A" / "default" / "seed0" / "status.json").write_text(
         json.dumps({"state": "running"}))
-    (line,) = budget.report_lines(folder, {"PushEnv-A": 2.0}, lab_root=tmp_path / "lab")
+    profile = tmp_path / "lab.yaml"
+    (line,) = budget.report_lines(folder, {"PushEnv-A": 2.0}, lab_root=tmp_path / "lab",
+                                  profile=profile)
     assert line.startswith("Not chosen yet:") and "sac on PushEnv-A (running)" in line
+    profile.write_text(yaml.safe_dump({"budget": {**PAPER, "target_iters": 10_000}}))
+    first, _, kept = budget.report_lines(folder, {"PushEnv-A": 2.0}, lab_root=tmp_path / "lab",
+                                         profile=profile)
+    assert first == line and "'target_iters': 10000" in kept and "stands until" in kept
+
 
 
 @pytest.mark.parametrize(("target", "every"), [(50_000, 2000), (320_000, 16_000), (10_000, 1000),

@@ -220,11 +220,14 @@ def choose(curves: Mapping[tuple[str, str], pd.DataFrame], oracle: Mapping[str, 
             raise ValueError(f"{task}: no oracle return (run `python -m slidebench.figures oracle`)")
         settled[task], full = settled_iteration(runs, task, gap * oracle[task])
         all_standings += full
+    if not settled:
+        raise NoOrderingError("no task has two complete target runs yet: the curves cannot "
+                              "choose a scale")
     ordered = [s for s in all_standings if s.sign != 0]
     if not ordered:
         raise NoOrderingError(
             "no pair of methods differs by " f"{gap:g} of the oracle's return at the paper's budget "
-            f"on {', '.join(settled) or 'any task with two complete runs'}: the curves cannot "
+            f"on {', '.join(settled)}: the curves cannot "
             "choose a scale")
     target = round_up(max(settled.values()), int(paper["eval_every"]))
     pre = {family: pretrain_settled(frame) for family, frame in sorted(pretrain_metrics.items())}
@@ -377,7 +380,10 @@ def report_lines(folder: Path, oracle: Mapping[str, float], lab_root: Path = LAB
         curves, metrics, paper = read_spotcheck(folder)
         choice = choose(curves, oracle, metrics, paper)
     except (FileNotFoundError, ValueError) as err:   # NoOrderingError is a ValueError
-        return [f"Not chosen yet: {err}."]
+        committed = (yaml.safe_load(profile.read_text()) or {}).get("budget") if profile.is_file() else None
+        return [f"Not chosen yet: {err}."] + ([
+            "", f"`{profile.as_posix()}` holds {committed}, an earlier choice: it stands until "
+            "the spot check chooses again."] if committed is not None else [])
     lines = [f"`python -m slidebench.figures budget` on `{folder.as_posix()}` chooses "
              + ", ".join(f"{k} {v:,}" for k, v in choice.profile().items()) + ":", "",
              *(f"- {line}" for line in describe(choice, oracle)), ""]
