@@ -143,7 +143,7 @@ def test_a_spot_check_without_target_runs_is_refused_in_one_line(
         shutil.rmtree(folder / method / "PushEnv-A")
     assert figures_main(["budget", "--spotcheck", str(folder), "--out", str(tmp_path / "o")]) == 1
     err = capsys.readouterr().err
-    assert "no task has two complete target runs yet" in err and "Traceback" not in err
+    assert "no task has two complete target runs: the curves" in err and "Traceback" not in err
     assert not (tmp_path / "o").exists()
 
 

@@ -221,7 +221,7 @@ def choose(curves: Mapping[tuple[str, str], pd.DataFrame], oracle: Mapping[str, 
         settled[task], full = settled_iteration(runs, task, gap * oracle[task])
         all_standings += full
     if not settled:
-        raise NoOrderingError("no task has two complete target runs yet: the curves cannot "
+        raise NoOrderingError("no task has two complete target runs: the curves cannot "
                               "choose a scale")
     ordered = [s for s in all_standings if s.sign != 0]
     if not ordered:
