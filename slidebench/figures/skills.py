@@ -57,18 +57,18 @@ def rollout(run_dir: Path, target: str, episodes: int = EPISODES, seed: int = 0)
     from slidebench.loop import env_info
     from slidebench.run import method_factory
 
-    config, skills = run_dir / "config.yaml", run_dir / "skills.pt"
-    if not config.is_file() or not skills.is_file():
-        raise NotASkillRun(f"{run_dir}: needs config.yaml and skills.pt (a complete pre-training "
-                           "run)")
-    cfg = {**yaml.safe_load(config.read_text()), "compile": False}   # a rollout: nothing to gain
+    problem = input_problem(run_dir, target)
+    if problem:
+        raise NotASkillRun(f"{run_dir}: {problem}")
+    cfg = {**yaml.safe_load((run_dir / "config.yaml").read_text()),
+           "compile": False}                       # a rollout: nothing to gain
     env = make_env(target, seed=seed)
     info = env_info(env)
     method = method_factory(cfg)(info)
     policy, n_skills = getattr(method, "skills", None), getattr(method, "n_skills", None)
     if policy is None or n_skills is None:
         raise NotASkillRun(f"{run_dir}: method {cfg['method']['name']!r} has no skills")
-    method.load_skills(torch.load(skills, map_location="cpu", weights_only=False))
+    method.load_skills(torch.load(run_dir / "skills.pt", map_location="cpu", weights_only=False))
     layout = info.layout
     rows = []
     for z in range(n_skills):
@@ -80,8 +80,7 @@ def rollout(run_dir: Path, target: str, episodes: int = EPISODES, seed: int = 0)
             present = timestep.observation["object_mask"] > 0
             total, low = 0.0, float(timestep.observation["gripper"][2])
             while not timestep.last():
-                action = policy.act(layout.flatten(timestep.observation), z,
-                                           deterministic=True)
+                action = policy.act(layout.flatten(timestep.observation), z, deterministic=True)
                 timestep = env.step(action)
                 total += float(timestep.reward)
                 low = min(low, float(timestep.observation["gripper"][2]))
