@@ -72,9 +72,10 @@ class DQNConfig(NetworkConfig):
     our choice, because no true Q lies outside it). Without it, the rare states far from the rest
     of the replay (the fingertip low in a corner of the workspace) bootstrap off their own
     near-copies in the next step and climb without bound: in SLIDE's paper-budget PushEnv-A run
-    the Q of 0.05% of the replay reached 1.5e7, and fitting those values killed every hidden unit
-    on the other states, so pi_h's Q was one constant vector and it picked one skill everywhere
-    (README, "What differs from the paper")."""
+    the Q of 0.05% of the replay reached 1.5e7, and on the other states the network's last hidden
+    layer was dead, so pi_h's Q was one constant vector and it picked one skill everywhere. The
+    clip bounds Q; it does not remove the overestimation below the bound (README, "What differs
+    from the paper")."""
     compile: bool = False
     """Compile the whole update with torch.compile (fullgraph); falls back to eager on failure."""
 
