@@ -73,3 +73,16 @@ def test_the_dry_run_prints_the_projection(tmp_path: Path, capsys: pytest.Captur
     # smoke budget: slide pre-trains 200 x 3 s, then its 200-iteration run at 2 s; SAC runs beside
     assert "priced by 3 measured (method, kind) costs" in out
     assert "on 1 slots: 0.4 h" in out and "on 2 slots: 0.3 h" in out
+
+
+def test_rates_from_a_sweep_folder_names_the_results_root(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    write_runs(tmp_path / "measured")
+    sweep = tmp_path / "two.yaml"
+    sweep.write_text(yaml.safe_dump({"methods": ["sac"], "tasks": ["PushEnv-B"], "seeds": [0],
+                                     "defaults": {"scale": "smoke"}}))
+    sweep_folder = tmp_path / "measured" / "s"
+    assert sweep_main([str(sweep), "--dry-run", "--rates", str(sweep_folder),
+                       f"results_dir={tmp_path / 'r'}"]) == 2
+    err = capsys.readouterr().err
+    assert "no run directory under it" in err and f"try its parent {tmp_path / 'measured'}" in err

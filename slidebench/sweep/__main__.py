@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from slidebench import methods
+from slidebench import methods, results
 from slidebench.envs.spec import targets
 from slidebench.sweep import projection
 from slidebench.sweep.launch import cores, execute
@@ -39,6 +39,11 @@ def _summary(table: pd.DataFrame) -> str:
 
 def _projection(plan: list[PlannedRun], rates_from: Path, slots: Sequence[int]) -> str:
     """The projected wall time on each slot count, in one line per count."""
+    if not results.run_dirs(rates_from):
+        hint = (f"; {rates_from} looks like a sweep folder, try its parent {rates_from.parent}"
+                if any(rates_from.glob("*/*/*/seed*")) else "")
+        raise SweepError(f"--rates {rates_from}: no run directory under it (RESULTS is a results "
+                         f"root that holds sweep folders, e.g. results/paper){hint}")
     rates = projection.measured_rates(rates_from)
     try:
         priced = projection.price(plan, rates)
