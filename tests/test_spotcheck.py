@@ -47,7 +47,30 @@ def test_a_baseline_ahead_or_a_missing_run_is_said_plainly(tmp_path: Path) -> No
               ("uniform", "PushEnv-A"): 0.2, ("slide", "PushEnv-B"): 0.5}
     text = spotcheck.section(_tree(tmp_path, finals), ORACLE)
     assert "sac 0.600 (SLIDE behind)" in text and "not for this seed (behind sac)" in text
-    assert "not run yet (sac on PushEnv-B)" in text
+    # SLIDE - SAC on PushEnv-A = (0.2 - 0.6) / 2: SAC is not behind there, so PushEnv-B's
+    # missing SAC run cannot save the claim
+    assert ("SLIDE - SAC = -0.20 of the oracle's return on PushEnv-A (competitive below 0.25): "
+            "does not hold for this seed, whatever the runs not made yet show (sac on PushEnv-B)"
+            ) in text
+
+
+def test_complete_runs_settle_a_claim_before_the_rest_are_made(tmp_path: Path) -> None:
+    """With Uniform's run missing, SLIDE behind SAC already refutes "SLIDE beats every
+    baseline"; SLIDE ahead of every complete one leaves it open, naming what is missing."""
+    behind = {("slide", "PushEnv-A"): 0.1, ("sac", "PushEnv-A"): 0.9, ("hrl", "PushEnv-A"): 0.6}
+    text = spotcheck.section(_tree(tmp_path / "behind", behind), ORACLE)
+    assert ("SLIDE 0.067, sac 0.600 (SLIDE behind), hrl 0.400 (SLIDE behind); not run yet: "
+            "uniform on PushEnv-A; tied: within 0.1 of the oracle's return 2.00: not for this seed "
+            "(behind sac, hrl), whatever the runs not made yet show") in text
+    assert "slide 0.100 at 30, sac 0.900 at 30, hrl 0.600 at 30." in text
+    ahead = {("slide", "PushEnv-A"): 0.9, ("sac", "PushEnv-A"): 0.1}
+    text = spotcheck.section(_tree(tmp_path / "ahead", ahead), ORACLE)
+    assert ("sac 0.067 (SLIDE ahead); not run yet: hrl on PushEnv-A, uniform on PushEnv-A; "
+            "tied: within 0.1 of the oracle's return 2.00: not decided until hrl on PushEnv-A, "
+            "uniform on PushEnv-A are complete") in text
+    # SLIDE - SAC on PushEnv-A = 0.27 of the oracle: that half holds, so PushEnv-B decides
+    assert ("behind on the multi-mode PushEnv-A: not run yet (slide on PushEnv-B, sac on "
+            "PushEnv-B).") in text
 
 
 def test_a_tie_at_zero_is_not_a_win_and_a_collapsed_peak_shows(tmp_path: Path) -> None:

@@ -10,7 +10,7 @@ tests: every comparison says so, and a claim whose runs are not complete says "n
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -174,7 +174,10 @@ def _best(table: pd.DataFrame, method: str, task: str) -> tuple[float, int]:
 
 
 def claim_lines(table: pd.DataFrame, oracle: Mapping[str, float]) -> list[str]:
-    """The paper's target-task claims against the spot check's one seed (or "not run yet")."""
+    """The paper's target-task claims against the spot check's one seed. A claim whose runs are
+    not all complete says which are missing, and is already settled against the seed when the
+    complete ones refute it (SLIDE behind one baseline, or SAC not behind on the multi-mode
+    target), whatever the missing ones show."""
     def final(method: str, task: str) -> float | None:
         return _final(table, method, task)
 
@@ -184,41 +187,62 @@ def claim_lines(table: pd.DataFrame, oracle: Mapping[str, float]) -> list[str]:
     out = []
     slide_a = final("slide", MULTI_MODE)
     pairs = [("slide", MULTI_MODE), *((b, MULTI_MODE) for b in BASELINES)]
-    if missing(*pairs):
+    done = [b for b in BASELINES if final(b, MULTI_MODE) is not None]
+    if slide_a is None or not done:
         out.append(f"- SLIDE beats the baselines on {MULTI_MODE}: not run yet ({missing(*pairs)}).")
     else:
         tie = EQUIVALENCE_MARGIN * oracle.get(MULTI_MODE, float("nan"))
-        standing = {b: "tied" if abs((slide_a or 0.0) - (final(b, MULTI_MODE) or 0.0)) < tie
-                    else "SLIDE ahead" if (slide_a or 0.0) > (final(b, MULTI_MODE) or 0.0)
-                    else "SLIDE behind" for b in BASELINES}
-        values = ", ".join(f"{b} {final(b, MULTI_MODE):.3f} ({standing[b]})" for b in BASELINES)
-        behind = [b for b in BASELINES if standing[b] == "SLIDE behind"]
-        tied = [b for b in BASELINES if standing[b] == "tied"]
-        verdict = (f"not for this seed (behind {', '.join(behind)})" if behind else
+        standing = {b: "tied" if abs(slide_a - (final(b, MULTI_MODE) or 0.0)) < tie
+                    else "SLIDE ahead" if slide_a > (final(b, MULTI_MODE) or 0.0)
+                    else "SLIDE behind" for b in done}
+        values = ", ".join(f"{b} {final(b, MULTI_MODE):.3f} ({standing[b]})" for b in done)
+        behind = [b for b in done if standing[b] == "SLIDE behind"]
+        tied = [b for b in done if standing[b] == "tied"]
+        left = missing(*pairs)
+        verdict = (f"not for this seed (behind {', '.join(behind)})"
+                   + (", whatever the runs not made yet show" if left else "") if behind else
+                   f"not decided until {left} {'is' if len(done) == 2 else 'are'} complete"
+                   if left else
                    f"not shown for this seed (tied with {', '.join(tied)})" if tied else
                    "holds for this seed")
-        out.append(f"- SLIDE beats the baselines on {MULTI_MODE}: SLIDE {slide_a:.3f}, {values}; "
-                   f"tied: within {EQUIVALENCE_MARGIN:g} of the oracle's return "
+        not_yet = f"; not run yet: {left}" if left else ""
+        out.append(f"- SLIDE beats the baselines on {MULTI_MODE}: SLIDE {slide_a:.3f}, {values}"
+                   f"{not_yet}; tied: within {EQUIVALENCE_MARGIN:g} of the oracle's return "
                    f"{oracle.get(MULTI_MODE, float('nan')):.2f}: {verdict}; one seed, so a "
                    "direction, not a test.")
         peaks = ", ".join(f"{m} {v:.3f} at {it:,}" for m, (v, it) in
-                          ((m, _best(table, m, MULTI_MODE)) for m in ("slide", *BASELINES)))
+                          ((m, _best(table, m, MULTI_MODE)) for m in ("slide", *done)))
         out.append(f"- Best evaluation round of each {MULTI_MODE} run (the final return above is "
                    f"the mean of the last {stats.LAST_K}, as in the figures, and can hide an "
                    f"earlier peak): {peaks}.")
-    sac_pairs = [("slide", MULTI_MODE), ("sac", MULTI_MODE), ("slide", SINGLE_MODE), ("sac", SINGLE_MODE)]
-    if missing(*sac_pairs):
-        out.append(f"- SAC competitive on the single-mode {SINGLE_MODE}, behind on the multi-mode "
-                   f"{MULTI_MODE}: not run yet ({missing(*sac_pairs)}).")
-    else:
-        gaps = {t: ((final("slide", t) or 0.0) - (final("sac", t) or 0.0)) / oracle[t]
-                for t in (MULTI_MODE, SINGLE_MODE)}
-        holds = gaps[SINGLE_MODE] < COMPETITIVE_GAP <= gaps[MULTI_MODE]
-        out.append(f"- SAC competitive on {SINGLE_MODE}, behind on {MULTI_MODE}: SLIDE - SAC = "
-                   f"{gaps[SINGLE_MODE]:.2f} and {gaps[MULTI_MODE]:.2f} of the oracle's return "
-                   f"(competitive below {COMPETITIVE_GAP}): "
-                   + ("holds" if holds else "does not hold") + " for this seed; one seed.")
+    out.append(_sac_claim(final, oracle))
     return out
+
+
+def _sac_claim(final: Callable[[str, str], float | None], oracle: Mapping[str, float]) -> str:
+    """SAC competitive on the single-mode target and behind SLIDE on the multi-mode one: SLIDE's
+    lead over SAC, as a share of the oracle's return, below `COMPETITIVE_GAP` on the first and at
+    least that on the second. Either half refutes it alone."""
+    claim = (f"- SAC competitive on the single-mode {SINGLE_MODE}, behind on the multi-mode "
+             f"{MULTI_MODE}")
+    gaps = {t: (slide - sac) / oracle[t] for t in (MULTI_MODE, SINGLE_MODE)
+            if (slide := final("slide", t)) is not None and (sac := final("sac", t)) is not None}
+    left = ", ".join(f"{m} on {t}" for t in (MULTI_MODE, SINGLE_MODE) for m in ("slide", "sac")
+                     if final(m, t) is None)
+    if len(gaps) == 2:
+        holds = gaps[SINGLE_MODE] < COMPETITIVE_GAP <= gaps[MULTI_MODE]
+        return (f"- SAC competitive on {SINGLE_MODE}, behind on {MULTI_MODE}: SLIDE - SAC = "
+                f"{gaps[SINGLE_MODE]:.2f} and {gaps[MULTI_MODE]:.2f} of the oracle's return "
+                f"(competitive below {COMPETITIVE_GAP}): "
+                + ("holds" if holds else "does not hold") + " for this seed; one seed.")
+    refuted = {t: gap for t, gap in gaps.items()
+               if (gap < COMPETITIVE_GAP) == (t == MULTI_MODE)}
+    if refuted:
+        (task, gap), = refuted.items()
+        return (f"{claim}: SLIDE - SAC = {gap:.2f} of the oracle's return on {task} (competitive "
+                f"below {COMPETITIVE_GAP}): does not hold for this seed, whatever the runs not "
+                f"made yet show ({left}); one seed.")
+    return f"{claim}: not run yet ({left})."
 
 
 def behaviour_lines(table: pd.DataFrame) -> list[str]:
