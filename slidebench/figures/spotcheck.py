@@ -201,7 +201,7 @@ def claim_lines(table: pd.DataFrame, oracle: Mapping[str, float]) -> list[str]:
         left = missing(*pairs)
         verdict = (f"not for this seed (behind {', '.join(behind)})"
                    + (", whatever the runs not made yet show" if left else "") if behind else
-                   f"not decided until {left} {'is' if len(done) == 2 else 'are'} complete"
+                   f"not decided until {left} {'is' if len(done) == len(BASELINES) - 1 else 'are'} complete"
                    if left else
                    f"not shown for this seed (tied with {', '.join(tied)})" if tied else
                    "holds for this seed")
