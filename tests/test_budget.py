@@ -152,9 +152,11 @@ def test_the_report_states_the_choice_its_validation_and_each_sweeps_cost(tmp_pa
     lab = tmp_path / "lab"
     # a lab run of SAC, 10 episodes a round: at 1.0 from 100k, as its paper-budget run at 320k
     sac = curve(1.0, 100_000).query("iteration <= 320_000")
+    curves, metrics, paper = budget.read_spotcheck(folder)
+    chosen = budget.choose(curves, {"PushEnv-A": 2.0}, metrics, paper).profile()
     synthetic.write_tree(sac.assign(sweep="spotcheck", method="sac", task="PushEnv-A",
                                     variant="default", seed=0, status="complete"),
-                         lab, seconds=320.0, budget={**PAPER, "target_iters": 320_000})
+                         lab, seconds=320.0, budget=chosen)
     sweeps = tmp_path / "sweeps"
     sweeps.mkdir()
     (sweeps / "comparison.yaml").write_text(yaml.safe_dump(
@@ -176,6 +178,21 @@ def test_the_report_states_the_choice_its_validation_and_each_sweeps_cost(tmp_pa
     again = "\n".join(budget.report_lines(folder, {"PushEnv-A": 2.0}, lab_root=lab,
                                           profile=profile, sweeps_dir=sweeps))
     assert "not this choice: copy" in again
+
+
+def test_a_lab_run_at_another_profile_does_not_validate_the_choice(tmp_path: Path) -> None:
+    folder = write_spotcheck(tmp_path / "paper")
+    lab = tmp_path / "lab"
+    earlier = {**PAPER, "target_iters": 50_000, "eval_every": 2000, "eval_episodes": 10}
+    sac = curve(1.0, 0).query("iteration <= 50_000")
+    synthetic.write_tree(sac.assign(sweep="spotcheck", method="sac", task="PushEnv-A",
+                                    variant="default", seed=0, status="complete"),
+                         lab, budget=earlier)
+    text = "\n".join(budget.report_lines(folder, {"PushEnv-A": 2.0}, lab_root=lab,
+                                         profile=tmp_path / "lab.yaml", sweeps_dir=tmp_path))
+    assert "No complete target run at scale=lab" in text and "final return" not in text
+    assert ("sac on PushEnv-A at scale=lab was made at another profile (pretrain_iters 500000 "
+            "there, 190000 chosen; target_iters 50000 there, 320000 chosen;") in text
 
 
 def test_the_report_says_why_no_scale_is_chosen_yet(tmp_path: Path) -> None:

@@ -300,6 +300,19 @@ def profile_text(choice: Choice, source: str) -> str:
             "compile: true\n")
 
 
+VALIDATED_KEYS = ("pretrain_iters", "target_iters", "eval_every", "eval_episodes")
+"""The budget keys a validation run must share with the choice: the ones that shape its curve or
+its skills (checkpoints do not)."""
+
+
+def budget_differences(run: Path, choice: Choice) -> list[str]:
+    """Where the budget a lab run was made with differs from the choice, as "key: run's, choice's"."""
+    made = (yaml.safe_load((run / "config.yaml").read_text()) or {}).get("budget", {})
+    wanted = choice.profile()
+    return [f"{k} {made.get(k)} there, {wanted[k]} chosen" for k in VALIDATED_KEYS
+            if made.get(k) != wanted[k]]
+
+
 def validation_lines(choice: Choice, curves: Mapping[tuple[str, str], pd.DataFrame],
                      lab: Mapping[tuple[str, str], pd.DataFrame], oracle: Mapping[str, float],
                      gap: float = ORDER_GAP) -> list[str]:
@@ -393,14 +406,19 @@ def report_lines(folder: Path, oracle: Mapping[str, float], lab_root: Path = LAB
         f"holds {committed}, not this choice: copy `{OUT.as_posix()}/lab-scale.yaml` there."
         if committed is not None else f"does not exist yet: copy `{OUT.as_posix()}/lab-scale.yaml` there."))
     lab_folder = lab_root / folder.name
-    lab = {(r.task, r.method): results.read_eval(r.path)
-           for r in spotcheck.run_table(lab_folder).itertuples()
-           if r.kind == "target stage" and r.state == "complete"} if lab_folder.is_dir() else {}
+    done = [r for r in spotcheck.run_table(lab_folder).itertuples()
+            if r.kind == "target stage" and r.state == "complete"] if lab_folder.is_dir() else []
+    lab = {(r.task, r.method): results.read_eval(r.path) for r in done
+           if not budget_differences(r.path, choice)}
     checked = validation_lines(choice, curves, lab, oracle)
     lines += ["", *checked] if checked else [
         "", f"No complete target run at scale=lab under `{lab_folder.as_posix()}` validates it yet "
         f"(`python -m slidebench.sweep sweeps/{folder.name}.yaml scale=lab methods=[sac] "
         "tasks=[PushEnv-A]`)."]
+    elsewhere = [f"- {r.method} on {r.task} at scale=lab was made at another profile "
+                 f"({'; '.join(differences)}): it validates that profile, not this choice."
+                 for r in done if (differences := budget_differences(r.path, choice))]
+    lines += ["", *elsewhere] if elsewhere else []
     paper_rates = projection.measured_rates(folder.parent)
     lab_rates = projection.measured_rates(lab_root) if lab_root.is_dir() else {}
     table = projection_lines(choice, {**paper_rates, **lab_rates}, sweeps_dir)
