@@ -42,7 +42,7 @@ method:
 scale: lab
 budget:
   pretrain_iters: 490000
-  target_iters: 50000
-  eval_every: 2000
-  eval_episodes: 10
-  checkpoint_every: 2000
+  target_iters: 650000
+  eval_every: 26000
+  eval_episodes: 18
+  checkpoint_every: 26000
