@@ -3,7 +3,7 @@
 `python -m slidebench.figures budget [--spotcheck results/paper/spotcheck] [--out paper/spotcheck]
 [--gap G]`
 
-The question a laptop scale must answer is the paper-budget run's: which method is ahead of which.
+The question a reduced scale must answer is the paper-budget run's: which method is ahead of which.
 So the smallest budget that still answers it is read off the paper-budget spot check itself:
 
 - target iterations: the first evaluation iteration T from which, on every target the spot check

@@ -378,7 +378,7 @@ def section(folder: Path = FOLDER, oracle: Mapping[str, float] | None = None,
                        f"sweeps/spotcheck.yaml`, results in `{folder.as_posix()}`).")]
     out += [f"![{Path(image).stem}]({image})" for image in images]
     if current and lab:
-        out += ["", "### A laptop scale chosen from it: `scale=lab`", "",
+        out += ["", "### A reduced scale chosen from it: `scale=lab`", "",
                 "The smallest budget at which the spot check's orders between methods had "
                 "appeared (issue 15; README, \"Paper-budget spot check\", has the rules).", "", *lab]
     probed = probe_lines(probes, folder) if probes is not None else []
