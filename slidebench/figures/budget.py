@@ -306,7 +306,7 @@ its skills (checkpoints do not)."""
 
 
 def budget_differences(run: Path, choice: Choice) -> list[str]:
-    """Where the budget a lab run was made with differs from the choice, as "key: run's, choice's"."""
+    """Where the budget a lab run was made with differs from the choice, as "key X there, Y chosen"."""
     made = (yaml.safe_load((run / "config.yaml").read_text()) or {}).get("budget", {})
     wanted = choice.profile()
     return [f"{k} {made.get(k)} there, {wanted[k]} chosen" for k in VALIDATED_KEYS
@@ -408,8 +408,8 @@ def report_lines(folder: Path, oracle: Mapping[str, float], lab_root: Path = LAB
     lab_folder = lab_root / folder.name
     done = [r for r in spotcheck.run_table(lab_folder).itertuples()
             if r.kind == "target stage" and r.state == "complete"] if lab_folder.is_dir() else []
-    lab = {(r.task, r.method): results.read_eval(r.path) for r in done
-           if not budget_differences(r.path, choice)}
+    differs = {r.path: budget_differences(r.path, choice) for r in done}
+    lab = {(r.task, r.method): results.read_eval(r.path) for r in done if not differs[r.path]}
     checked = validation_lines(choice, curves, lab, oracle)
     lines += ["", *checked] if checked else [
         "", f"No complete target run at scale=lab under `{lab_folder.as_posix()}` validates it yet "
@@ -417,7 +417,7 @@ def report_lines(folder: Path, oracle: Mapping[str, float], lab_root: Path = LAB
         "tasks=[PushEnv-A]`)."]
     elsewhere = [f"- {r.method} on {r.task} at scale=lab was made at another profile "
                  f"({'; '.join(differences)}): it validates that profile, not this choice."
-                 for r in done if (differences := budget_differences(r.path, choice))]
+                 for r in done if (differences := differs[r.path])]
     lines += ["", *elsewhere] if elsewhere else []
     paper_rates = projection.measured_rates(folder.parent)
     lab_rates = projection.measured_rates(lab_root) if lab_root.is_dir() else {}
